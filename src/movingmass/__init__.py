@@ -1,0 +1,17 @@
+"""movingmass: an underwater vehicle steered by an internal moving mass, on MuJoCo.
+
+Woolsey & Leonard, "Moving Mass Control for Underwater Vehicles" (ACC 2002).
+"""
+
+from .control import damped_potential_shaping, equilibrium, potential_shaping, theorem51
+from .dynamics import State, case1_rhs, case2_rhs
+from .hydro import ellipsoid_added_inertia, shift_added_inertia
+from .params import VehicleParams
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "VehicleParams", "State", "case1_rhs", "case2_rhs", "ellipsoid_added_inertia",
+    "shift_added_inertia", "potential_shaping", "damped_potential_shaping", "equilibrium",
+    "theorem51",
+]

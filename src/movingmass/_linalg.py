@@ -1,0 +1,68 @@
+"""Small batched linear-algebra helpers (leading dimensions broadcast).
+
+Quaternions are (w, x, y, z), unit, body to world, as in MuJoCo.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def hat(x: np.ndarray) -> np.ndarray:
+    """Skew matrix of x, shape (..., 3) -> (..., 3, 3), with hat(x) @ y = x cross y."""
+    x = np.asarray(x)
+    out = np.zeros(x.shape + (3,), dtype=x.dtype)
+    out[..., 0, 1] = -x[..., 2]
+    out[..., 0, 2] = x[..., 1]
+    out[..., 1, 0] = x[..., 2]
+    out[..., 1, 2] = -x[..., 0]
+    out[..., 2, 0] = -x[..., 1]
+    out[..., 2, 1] = x[..., 0]
+    return out
+
+
+def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Batched a @ x for a (..., n, k) and x (..., k)."""
+    return np.einsum("...ij,...j->...i", a, x)
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (..., 3, 3) of quaternion q (..., 4); q need not be exactly unit.
+
+    Normalizing here keeps R on SO(3) to round-off whatever the drift of |q| in an
+    integrator, so |Gamma| = 1 and R^T R = I hold to machine precision.
+    """
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - w * z)
+    r[..., 0, 2] = 2 * (x * z + w * y)
+    r[..., 1, 0] = 2 * (x * y + w * z)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - w * x)
+    r[..., 2, 0] = 2 * (x * z - w * y)
+    r[..., 2, 1] = 2 * (y * z + w * x)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product p * q, shapes (..., 4)."""
+    pw, pv = p[..., :1], p[..., 1:]
+    qw, qv = q[..., :1], q[..., 1:]
+    w = pw * qw - np.sum(pv * qv, axis=-1, keepdims=True)
+    v = pw * qv + qw * pv + np.cross(pv, qv)
+    return np.concatenate([w, v], axis=-1)
+
+
+def quat_rate(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
+    """dq/dt = q * (0, Omega) / 2 for body-frame angular velocity Omega (..., 3)."""
+    zero = np.zeros(omega_body.shape[:-1] + (1,))
+    return 0.5 * quat_mul(q, np.concatenate([zero, omega_body], axis=-1))
+
+
+def normalize(q: np.ndarray) -> np.ndarray:
+    """q / |q| along the last axis."""
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)

@@ -1,0 +1,98 @@
+"""Controllers u_int(t, state) and the paper's Section 5 example: equilibrium (9), Theorem 5.1."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .dynamics import State
+from .params import VehicleParams
+
+__all__ = ["potential_shaping", "damped_potential_shaping", "equilibrium", "Theorem51",
+           "theorem51", "DOWN_QUATERNION"]
+
+# Hull orientation with the body 3-axis along gravity (Gamma = e3): a half turn about x.
+DOWN_QUATERNION = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def _gains(name, k) -> np.ndarray:
+    arr = np.asarray(k, dtype=float)
+    if arr.shape[-1:] != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be three finite gains, got {k!r}")
+    return arr
+
+
+def potential_shaping(K):
+    """u_int = -K r_mbar with K = diag(k1, k2, k3) [N/m], shape (3,) or (N, 3) for a batch."""
+    k = _gains("controller.K", K)
+
+    def control(t, s: State) -> np.ndarray:
+        return -k * s.mass_position
+
+    return control
+
+
+def damped_potential_shaping(K, D):
+    """u_int = -K r_mbar - D r_mbar-dot [N]; D = diag(d1, d2, d3) [N s/m] injects damping."""
+    k, d = _gains("controller.K", K), _gains("controller.D", D)
+
+    def control(t, s: State) -> np.ndarray:
+        return -k * s.mass_position - d * s.mass_velocity
+
+    return control
+
+
+def equilibrium(params: VehicleParams, K, speed: float, position=(0.0, 0.0, 0.0)) -> State:
+    """Equilibrium (9): steady long-axis descent at ``speed`` v3^0 [m/s], mass at gamma e3.
+
+    gamma = mbar g / k3 [m]; the body 3-axis points down (Gamma = e3).
+    """
+    k = _gains("controller.K", K)
+    if k[2] <= 0:
+        raise ValueError(f"controller.K[2] must be positive for equilibrium (9), got {k[2]!r}")
+    gamma = params.moving_mass * params.gravity / k[2]
+    e3 = np.array([0.0, 0.0, 1.0])
+    return State(position=np.asarray(position, dtype=float), quaternion=DOWN_QUATERNION.copy(),
+                 angular_velocity=np.zeros(3), velocity=speed * e3,
+                 mass_position=gamma * e3, mass_velocity=np.zeros(3))
+
+
+@dataclasses.dataclass(frozen=True)
+class Theorem51:
+    """Theorem 5.1's sufficient conditions for stability of (9), evaluated.
+
+    gamma: mbar g / k3 [m]; gamma_crit: (m1 - m3) v^2 / (mbar g) [m]; k_crit: (2,) bounds on k1,
+    k2 [N/m] (inf where gamma <= gamma_crit_i); stable: all inequalities hold strictly.
+    """
+
+    gamma: float
+    gamma_crit: float
+    k_crit: tuple
+    stable: bool
+
+
+def theorem51(params: VehicleParams, K, speed: float) -> Theorem51:
+    """Evaluate Theorem 5.1 with m_i = m_b + Theta_22,i (NOTES.md point 4).
+
+    Requires the paper's Section 5 setting: M_1 diagonal (r_g = 0, no Theta_12) and a body of
+    revolution about axis 3 (m1 = m2); a ValueError says which assumption fails.
+    """
+    k = _gains("controller.K", K)
+    m1 = params.M1
+    off = m1[:6, :6] - np.diag(np.diag(m1[:6, :6]))
+    if np.abs(off).max() > 1e-12 * np.abs(m1).max():
+        raise ValueError("Theorem 5.1 assumes a diagonal M_1 (r_g = 0, Theta diagonal); these parameters couple it")
+    m = np.diag(m1)[3:6]
+    if not np.isclose(m[0], m[1], rtol=1e-12):
+        raise ValueError(f"Theorem 5.1 assumes m1 = m2 (axisymmetric hull), got m = {m.tolist()}")
+    if k[2] <= 0:
+        raise ValueError(f"controller.K[2] must be positive, got {k[2]!r}")
+    mg = params.moving_mass * params.gravity
+    gamma = mg / k[2]
+    dm = m[:2] - m[2]
+    gamma_crit = float(dm[0] * speed ** 2 / mg)
+    denom = mg * gamma - dm * speed ** 2
+    k_crit = tuple(float(mg ** 2 / d) if d > 0 else float("inf") for d in denom)
+    stable = bool(gamma > gamma_crit and all(k[i] > k_crit[i] for i in range(2)))
+    return Theorem51(gamma=float(gamma), gamma_crit=gamma_crit, k_crit=k_crit, stable=stable)

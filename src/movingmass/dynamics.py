@@ -1,0 +1,272 @@
+"""The paper's equations of motion as pure vector fields f(t, y, params, control).
+
+Two momentum formulations of the same mechanics (Woolsey & Leonard 2002):
+
+* Case 1, eq. (2)/(3): x1 = (Pi~, P~, Gamma, r_mbar, P~_mbar), body/fluid momenta apart from
+  the point mass momentum; momenta nu_1 = M_1 eta_1 with eta_1 = (Omega, v, v_mbar).
+* Case 2, eq. (6)/(7): x2 = (Pi, P, Gamma, r_mbar, P_mbar), total momenta; nu_2 = M_2(r) eta_2
+  with eta_2 = (Omega, v, r_mbar-dot).
+
+The integrated ("full") state adds the kinematics (1): y = (b, q, momenta..., r_mbar, P_mbar)
+of length 19, with b the inertial position [m] and q the unit quaternion (w, x, y, z) of R
+(body to world, MuJoCo's z-up world). Gamma = R^T k with k = (0, 0, -1), the direction of gravity.
+
+The extension beyond the paper is a centre of buoyancy r_cb off the body origin (params
+``hull_centre``); with r_cb = 0 (the default) every equation below is the paper's.
+Controls are callables u(t, state: State) -> (..., 3), the internal force on the point mass
+from the body [N] in body axes; every array may carry leading batch dimensions.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from ._linalg import hat, matvec, normalize, quat_rate, quat_to_mat
+from .params import DynamicsArrays, case2_inertia
+
+__all__ = [
+    "State", "Control", "K_DOWN", "STATE_SIZE", "case1_rhs", "case2_rhs", "case1_reduced_rhs",
+    "case2_reduced_rhs", "state_to_case1", "state_to_case2", "case1_to_state", "case2_to_state",
+    "gamma_of", "reduced_of", "casimirs1", "casimirs2", "hamiltonian1", "hamiltonian2", "grad_hamiltonian1",
+    "grad_hamiltonian2", "poisson1", "poisson2", "input1", "input2", "zero_control",
+]
+
+K_DOWN = np.array([0.0, 0.0, -1.0])  # inertial direction of gravity, MuJoCo world (z up)
+STATE_SIZE = 19
+_B, _Q, _PI, _P, _R, _PM = slice(0, 3), slice(3, 7), slice(7, 10), slice(10, 13), slice(13, 16), slice(16, 19)
+
+
+class State(NamedTuple):
+    """Physical state, independent of the momentum formulation; shapes (..., 3) or (..., 4).
+
+    position b [m] and quaternion q (w, x, y, z) of the hull in the world; angular_velocity Omega
+    [rad/s] and velocity v [m/s] of the body frame origin in body axes; mass_position r_mbar [m]
+    and mass_velocity r_mbar-dot [m/s] (relative to the hull) in body axes.
+    """
+
+    position: np.ndarray
+    quaternion: np.ndarray
+    angular_velocity: np.ndarray
+    velocity: np.ndarray
+    mass_position: np.ndarray
+    mass_velocity: np.ndarray
+
+
+Control = Callable[[float, State], np.ndarray]
+
+
+def zero_control(t, state: State) -> np.ndarray:
+    """u_int = 0 (the mass drifts freely inside the hull)."""
+    return np.zeros_like(state.mass_position)
+
+
+def gamma_of(q: np.ndarray) -> np.ndarray:
+    """Gamma = R^T k (..., 3), the direction of gravity in body axes."""
+    return matvec(np.swapaxes(quat_to_mat(q), -1, -2), np.broadcast_to(K_DOWN, q.shape[:-1] + (3,)))
+
+
+# ----- conversions between State and the momentum formulations ------------------------------
+def _split(y):
+    return y[..., _B], y[..., _Q], y[..., _PI], y[..., _P], y[..., _R], y[..., _PM]
+
+
+def state_to_case1(s: State, p: DynamicsArrays) -> np.ndarray:
+    """Full Case 1 state y (..., 19) from a physical State."""
+    omega, v, rdot, r = s.angular_velocity, s.velocity, s.mass_velocity, s.mass_position
+    v_m = v + np.cross(omega, r) + rdot
+    nu = matvec(p.M1, np.concatenate([omega, v, v_m], axis=-1))
+    return np.concatenate([s.position, normalize(s.quaternion), nu[..., :6], r, nu[..., 6:]], axis=-1)
+
+
+def state_to_case2(s: State, p: DynamicsArrays) -> np.ndarray:
+    """Full Case 2 state y (..., 19) from a physical State."""
+    r = s.mass_position
+    eta = np.concatenate([s.angular_velocity, s.velocity, s.mass_velocity], axis=-1)
+    nu = matvec(case2_inertia(p, r), eta)
+    return np.concatenate([s.position, normalize(s.quaternion), nu[..., :6], r, nu[..., 6:]], axis=-1)
+
+
+def _case1_velocities(x_mom: np.ndarray, r: np.ndarray, p: DynamicsArrays):
+    eta = matvec(p.M1_inv, x_mom)
+    omega, v, v_m = eta[..., :3], eta[..., 3:6], eta[..., 6:]
+    return omega, v, v_m - v - np.cross(omega, r)
+
+
+def _case2_velocities(x_mom: np.ndarray, r: np.ndarray, p: DynamicsArrays):
+    m2 = case2_inertia(p, r)
+    eta = np.linalg.solve(m2, x_mom[..., None])[..., 0]
+    return eta[..., :3], eta[..., 3:6], eta[..., 6:]
+
+
+def case1_to_state(y: np.ndarray, p: DynamicsArrays) -> State:
+    """Physical State from a full Case 1 state y (..., 19)."""
+    b, q, pi, pp, r, pm = _split(y)
+    omega, v, rdot = _case1_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
+    return State(b, normalize(q), omega, v, r, rdot)
+
+
+def case2_to_state(y: np.ndarray, p: DynamicsArrays) -> State:
+    """Physical State from a full Case 2 state y (..., 19)."""
+    b, q, pi, pp, r, pm = _split(y)
+    omega, v, rdot = _case2_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
+    return State(b, normalize(q), omega, v, r, rdot)
+
+
+def reduced_of(y: np.ndarray) -> np.ndarray:
+    """The paper's reduced state x (..., 15) = (Pi, P, Gamma, r_mbar, P_mbar) of a full state."""
+    b, q, pi, pp, r, pm = _split(y)
+    return np.concatenate([pi, pp, gamma_of(q), r, pm], axis=-1)
+
+
+# ----- reduced vector fields: equations (2) and (6) as printed ------------------------------
+def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray):
+    """Equation (2) on x1 (..., 15) with control u (..., 3). Returns (x1_dot, Omega, v)."""
+    pi, pp, gam, r, pm = (x1[..., 3 * i:3 * i + 3] for i in range(5))
+    g = p.gravity[..., None]
+    mbar = p.moving_mass[..., None]
+    omega, v, rdot = _case1_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
+    dpi = np.cross(pi, omega) + np.cross(pp, v) + np.cross(p.gravity_moment, gam) - np.cross(r, u)
+    dp = np.cross(pp, omega) - mbar * g * gam - u
+    dgam = np.cross(gam, omega)
+    dpm = np.cross(pm, omega) + mbar * g * gam + u
+    return np.concatenate([dpi, dp, dgam, rdot, dpm], axis=-1), omega, v
+
+
+def case2_reduced_rhs(x2: np.ndarray, p: DynamicsArrays, u: np.ndarray):
+    """Equation (6) on x2 (..., 15) with control u (..., 3). Returns (x2_dot, Omega, v)."""
+    pi, pp, gam, r, pm = (x2[..., 3 * i:3 * i + 3] for i in range(5))
+    g = p.gravity[..., None]
+    mbar = p.moving_mass[..., None]
+    omega, v, rdot = _case2_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
+    moment = p.gravity_moment + mbar * g * r
+    dpi = np.cross(pi, omega) + np.cross(pp, v) + np.cross(moment, gam)
+    dp = np.cross(pp, omega)
+    dgam = np.cross(gam, omega)
+    dpm = np.cross(pm, omega) + mbar * g * gam + u
+    return np.concatenate([dpi, dp, dgam, rdot, dpm], axis=-1), omega, v
+
+
+def _full_rhs(t, y, p, control, reduced_rhs, to_state):
+    b, q, pi, pp, r, pm = _split(y)
+    u = np.asarray(control(t, to_state(y, p)), dtype=float)
+    xdot, omega, v = reduced_rhs(reduced_of(y), p, np.broadcast_to(u, r.shape))
+    bdot = matvec(quat_to_mat(q), v)
+    return np.concatenate([bdot, quat_rate(q, omega), xdot[..., :6], xdot[..., 9:]], axis=-1)
+
+
+def case1_rhs(t: float, y: np.ndarray, p: DynamicsArrays, control: Control = zero_control):
+    """dy/dt (..., 19) of the full Case 1 state: equations (1) and (2)."""
+    return _full_rhs(t, y, p, control, case1_reduced_rhs, case1_to_state)
+
+
+def case2_rhs(t: float, y: np.ndarray, p: DynamicsArrays, control: Control = zero_control):
+    """dy/dt (..., 19) of the full Case 2 state: equations (1) and (6)."""
+    return _full_rhs(t, y, p, control, case2_reduced_rhs, case2_to_state)
+
+
+# ----- Hamiltonian structure: equations (3), (4), (7), (8) ----------------------------------
+def casimirs1(x1: np.ndarray) -> np.ndarray:
+    """(C1~, C2~, C3~) (..., 3) of a Case 1 reduced state: the same numbers as casimirs2 of x2."""
+    pp, gam, pm = x1[..., 3:6], x1[..., 6:9], x1[..., 12:15]
+    total = pp + pm
+    return np.stack([0.5 * np.sum(total * total, -1), np.sum(gam * total, -1),
+                     0.5 * np.sum(gam * gam, -1)], axis=-1)
+
+
+def casimirs2(x2: np.ndarray) -> np.ndarray:
+    """(C1, C2, C3) (..., 3) of a Case 2 reduced state: (|P|^2/2, Gamma.P, |Gamma|^2/2)."""
+    pp, gam = x2[..., 3:6], x2[..., 6:9]
+    return np.stack([0.5 * np.sum(pp * pp, -1), np.sum(gam * pp, -1),
+                     0.5 * np.sum(gam * gam, -1)], axis=-1)
+
+
+def _potential(x, p):
+    gam, r = x[..., 6:9], x[..., 9:12]
+    g = p.gravity[..., None]
+    return -np.sum((p.gravity_moment + p.moving_mass[..., None] * g * r) * gam, -1)
+
+
+def hamiltonian1(x1: np.ndarray, p: DynamicsArrays) -> np.ndarray:
+    """H_1 (4) [J]: kinetic energy nu_1 . M_1^-1 nu_1 / 2 plus gravity/buoyancy potential."""
+    nu = np.concatenate([x1[..., :6], x1[..., 12:15]], axis=-1)
+    return 0.5 * np.sum(nu * matvec(p.M1_inv, nu), -1) + _potential(x1, p)
+
+
+def hamiltonian2(x2: np.ndarray, p: DynamicsArrays) -> np.ndarray:
+    """H_2 (8) [J]: nu_2 . M_2(r)^-1 nu_2 / 2 plus the same potential."""
+    nu = np.concatenate([x2[..., :6], x2[..., 12:15]], axis=-1)
+    eta = np.linalg.solve(case2_inertia(p, x2[..., 9:12]), nu[..., None])[..., 0]
+    return 0.5 * np.sum(nu * eta, -1) + _potential(x2, p)
+
+
+def grad_hamiltonian1(x1: np.ndarray, p: DynamicsArrays) -> np.ndarray:
+    """Gradient of H_1 in x1 (..., 15): (Omega, v, -(g(m_b r_g - m r_cb) + mbar g r), -mbar g Gamma, v_mbar)."""
+    nu = np.concatenate([x1[..., :6], x1[..., 12:15]], axis=-1)
+    eta = matvec(p.M1_inv, nu)
+    g = p.gravity[..., None]
+    mbar = p.moving_mass[..., None]
+    dgam = -(p.gravity_moment + mbar * g * x1[..., 9:12])
+    dr = -mbar * g * x1[..., 6:9]
+    return np.concatenate([eta[..., :6], dgam, dr, eta[..., 6:]], axis=-1)
+
+
+def grad_hamiltonian2(x2: np.ndarray, p: DynamicsArrays) -> np.ndarray:
+    """Gradient of H_2 in x2 (..., 15).
+
+    dH/dnu = eta_2 = (Omega, v, r-dot); dH/dr = -dT/dr at fixed eta (Legendre) - mbar g Gamma,
+    and dT/dr = mbar (Omega x r)'(r)^T v_mbar = -mbar Omega x v_mbar; so dH/dr = -P_mbar x Omega -
+    mbar g Gamma with v_mbar = v + Omega x r + r-dot.
+    """
+    pi, pp, gam, r, pm = (x2[..., 3 * i:3 * i + 3] for i in range(5))
+    omega, v, rdot = _case2_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
+    g = p.gravity[..., None]
+    mbar = p.moving_mass[..., None]
+    v_m = v + np.cross(omega, r) + rdot
+    dgam = -(p.gravity_moment + mbar * g * r)
+    dr = -np.cross(mbar * v_m, omega) - mbar * g * gam
+    return np.concatenate([omega, v, dgam, dr, rdot], axis=-1)
+
+
+def _blocks(rows):
+    return np.concatenate([np.concatenate(row, axis=-1) for row in rows], axis=-2)
+
+
+def poisson1(x1: np.ndarray) -> np.ndarray:
+    """Lambda_1(x1) (..., 15, 15) of equation (3)."""
+    pi, pp, gam, r, pm = (hat(x1[..., 3 * i:3 * i + 3]) for i in range(5))
+    z = np.zeros_like(pi)
+    e = np.broadcast_to(np.eye(3), pi.shape)
+    return _blocks([[pi, pp, gam, r, pm],
+                    [pp, z, z, e, z],
+                    [gam, z, z, z, z],
+                    [r, -e, z, z, e],
+                    [pm, z, z, -e, z]])
+
+
+def poisson2(x2: np.ndarray) -> np.ndarray:
+    """Lambda_2(x2) (..., 15, 15) of equation (7)."""
+    pi, pp, gam = (hat(x2[..., 3 * i:3 * i + 3]) for i in range(3))
+    z = np.zeros_like(pi)
+    e = np.broadcast_to(np.eye(3), pi.shape)
+    return _blocks([[pi, pp, gam, z, z],
+                    [pp, z, z, z, z],
+                    [gam, z, z, z, z],
+                    [z, z, z, z, e],
+                    [z, z, z, -e, z]])
+
+
+def input1(x1: np.ndarray) -> np.ndarray:
+    """G_1(x1) (..., 15, 3) of equation (3)."""
+    r = hat(x1[..., 9:12])
+    z = np.zeros_like(r)
+    e = np.broadcast_to(np.eye(3), r.shape)
+    return np.concatenate([-r, -e, z, z, e], axis=-2)
+
+
+def input2(x2: np.ndarray) -> np.ndarray:
+    """G_2 (..., 15, 3) of equation (7)."""
+    z = np.zeros(x2.shape[:-1] + (3, 3))
+    e = np.broadcast_to(np.eye(3), z.shape)
+    return np.concatenate([z, z, z, z, e], axis=-2)
