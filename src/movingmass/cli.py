@@ -1,0 +1,41 @@
+"""The ``movingmass`` command line.
+
+Each subcommand lives in its own module ``movingmass._cmd_<name>`` exposing
+``register(subparsers)``, which adds a parser whose ``func(args) -> int`` runs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# One entry per subcommand module; a module that is not there yet is skipped.
+COMMAND_MODULES = [
+    "movingmass._cmd_simulate",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="movingmass", description="Underwater vehicle with an internal moving mass (Woolsey & Leonard 2002).")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"movingmass {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"movingmass {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
