@@ -23,7 +23,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ._linalg import hat, matvec, normalize, quat_rate, quat_to_mat
+from ._linalg import cross, hat, matvec, normalize, quat_rate, quat_to_mat
 from .params import DynamicsArrays, case2_inertia
 
 __all__ = [
@@ -75,7 +75,7 @@ def _split(y):
 def state_to_case1(s: State, p: DynamicsArrays) -> np.ndarray:
     """Full Case 1 state y (..., 19) from a physical State."""
     omega, v, rdot, r = s.angular_velocity, s.velocity, s.mass_velocity, s.mass_position
-    v_m = v + np.cross(omega, r) + rdot
+    v_m = v + cross(omega, r) + rdot
     nu = matvec(p.M1, np.concatenate([omega, v, v_m], axis=-1))
     return np.concatenate([s.position, normalize(s.quaternion), nu[..., :6], r, nu[..., 6:]], axis=-1)
 
@@ -91,7 +91,7 @@ def state_to_case2(s: State, p: DynamicsArrays) -> np.ndarray:
 def _case1_velocities(x_mom: np.ndarray, r: np.ndarray, p: DynamicsArrays):
     eta = matvec(p.M1_inv, x_mom)
     omega, v, v_m = eta[..., :3], eta[..., 3:6], eta[..., 6:]
-    return omega, v, v_m - v - np.cross(omega, r)
+    return omega, v, v_m - v - cross(omega, r)
 
 
 def _case2_velocities(x_mom: np.ndarray, r: np.ndarray, p: DynamicsArrays):
@@ -127,10 +127,10 @@ def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray):
     g = p.gravity[..., None]
     mbar = p.moving_mass[..., None]
     omega, v, rdot = _case1_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
-    dpi = np.cross(pi, omega) + np.cross(pp, v) + np.cross(p.gravity_moment, gam) - np.cross(r, u)
-    dp = np.cross(pp, omega) - mbar * g * gam - u
-    dgam = np.cross(gam, omega)
-    dpm = np.cross(pm, omega) + mbar * g * gam + u
+    dpi = cross(pi, omega) + cross(pp, v) + cross(p.gravity_moment, gam) - cross(r, u)
+    dp = cross(pp, omega) - mbar * g * gam - u
+    dgam = cross(gam, omega)
+    dpm = cross(pm, omega) + mbar * g * gam + u
     return np.concatenate([dpi, dp, dgam, rdot, dpm], axis=-1), omega, v
 
 
@@ -141,10 +141,10 @@ def case2_reduced_rhs(x2: np.ndarray, p: DynamicsArrays, u: np.ndarray):
     mbar = p.moving_mass[..., None]
     omega, v, rdot = _case2_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
     moment = p.gravity_moment + mbar * g * r
-    dpi = np.cross(pi, omega) + np.cross(pp, v) + np.cross(moment, gam)
-    dp = np.cross(pp, omega)
-    dgam = np.cross(gam, omega)
-    dpm = np.cross(pm, omega) + mbar * g * gam + u
+    dpi = cross(pi, omega) + cross(pp, v) + cross(moment, gam)
+    dp = cross(pp, omega)
+    dgam = cross(gam, omega)
+    dpm = cross(pm, omega) + mbar * g * gam + u
     return np.concatenate([dpi, dp, dgam, rdot, dpm], axis=-1), omega, v
 
 
@@ -223,9 +223,9 @@ def grad_hamiltonian2(x2: np.ndarray, p: DynamicsArrays) -> np.ndarray:
     omega, v, rdot = _case2_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
     g = p.gravity[..., None]
     mbar = p.moving_mass[..., None]
-    v_m = v + np.cross(omega, r) + rdot
+    v_m = v + cross(omega, r) + rdot
     dgam = -(p.gravity_moment + mbar * g * r)
-    dr = -np.cross(mbar * v_m, omega) - mbar * g * gam
+    dr = -cross(mbar * v_m, omega) - mbar * g * gam
     return np.concatenate([omega, v, dgam, dr, rdot], axis=-1)
 
 

@@ -39,22 +39,33 @@ def _check_times(t) -> np.ndarray:
 
 
 def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
-              rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL) -> np.ndarray:
+              rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL,
+              progress=None) -> np.ndarray:
     """Integrate one trajectory with DOP853; returns y at the times t, shape (len(t), 19).
 
     rhs: case1_rhs or case2_rhs; y0: (19,); params: unbatched DynamicsArrays; control u(t, State).
+    progress: optional callable(fraction) called as the integration advances; the run is then
+    split into 20 segments, each restarted from the previous end state (an error of the order
+    of the tolerance, not of a lower order).
     """
     t = _check_times(t)
     y0 = np.asarray(y0, dtype=float)
     if y0.shape != (STATE_SIZE,) or not np.all(np.isfinite(y0)):
         raise ValueError(f"y0 must be a finite array of shape ({STATE_SIZE},), got shape {y0.shape}")
-    sol = solve_ivp(lambda s, y: rhs(s, y, params, control), (t[0], t[-1]), y0, method="DOP853",
-                    t_eval=t, rtol=rtol, atol=atol)
-    if not sol.success:
-        raise RuntimeError(f"reference integrator failed: {sol.message}")
-    y = sol.y.T.copy()
-    y[:, 3:7] = normalize(y[:, 3:7])
-    return y
+    fun = lambda s, y: rhs(s, y, params, control)  # noqa: E731
+    edges = [0, t.size - 1] if progress is None else np.unique(np.linspace(0, t.size - 1, 21).astype(int))
+    out = np.empty((t.size, STATE_SIZE))
+    out[0] = y0
+    for a, b in zip(edges[:-1], edges[1:]):
+        sol = solve_ivp(fun, (t[a], t[b]), out[a], method="DOP853", t_eval=t[a:b + 1],
+                        rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"reference integrator failed at t = {t[a]:.6g} s: {sol.message}")
+        out[a:b + 1] = sol.y.T
+        if progress is not None:
+            progress(b / (t.size - 1))
+    out[:, 3:7] = normalize(out[:, 3:7])
+    return out
 
 
 def rk4_batch(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,

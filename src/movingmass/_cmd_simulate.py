@@ -1,0 +1,89 @@
+"""``movingmass simulate``: run a scenario and write its trajectory (.npz)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import Scenario, default_scenario, load_scenario
+from .summary import summarize
+
+MODELS = ("reference", "mujoco")
+TRAJECTORY_FIELDS = ("position", "quaternion", "velocity", "angular_velocity", "mass_position",
+                     "mass_velocity")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate a scenario and write its trajectory (.npz)",
+                       description="Simulate a scenario (default: the paper's Section 5 example).")
+    p.add_argument("--model", choices=MODELS, default="reference",
+                   help="reference: DOP853 on equations (2); mujoco: the MuJoCo model")
+    p.add_argument("--scenario", type=Path, help="scenario JSON file (default: the Section 5 example)")
+    p.add_argument("--t-final", type=float, help="override the scenario's t_final [s]")
+    p.add_argument("--out", type=Path, required=True, help="output .npz file")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(func=run)
+
+
+def run_model(model: str, scenario: Scenario, progress=None):
+    """Simulate ``scenario`` with ``model``; returns (t (T,), State of (T, ...) arrays)."""
+    if model == "reference":
+        from .reference_run import simulate_reference
+        return scenario.times, simulate_reference(scenario, progress=progress)
+    from .mujoco_sim import simulate_scenario  # the MuJoCo model (issue 3)
+    return scenario.times, simulate_scenario(scenario, progress=progress)
+
+
+def write_npz(path: Path, t: np.ndarray, states, scenario: Scenario) -> None:
+    """Write the trajectory atomically: a temporary file in the same folder, then a rename."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise ValueError(f"--out must end in .npz, got {str(path)!r}")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {path.parent}")
+    arrays = {name: np.asarray(getattr(states, name)) for name in TRAJECTORY_FIELDS}
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, t=t, scenario=np.array(scenario.to_json()), **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _progress_bar(enabled: bool, desc: str):
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+    bar = tqdm(total=1000, desc=desc, unit="‰", file=sys.stderr, leave=False)
+
+    def update(fraction: float) -> None:
+        bar.n = int(round(1000 * fraction))
+        bar.refresh()
+
+    return update, bar.close
+
+
+def run(args) -> int:
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    if args.t_final is not None:
+        scenario = scenario.with_(t_final=args.t_final)
+    update, close = _progress_bar(not args.json and sys.stderr.isatty(), f"simulate ({args.model})")
+    try:
+        t, states = run_model(args.model, scenario, progress=update)
+    finally:
+        close()
+    write_npz(args.out, t, states, scenario)
+    summary = {"model": args.model, "out": str(args.out), **summarize(scenario, t, states)}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for key, value in summary.items():
+            print(f"{key:>24}: {value}")
+    return 0

@@ -1,0 +1,214 @@
+"""Scenarios: every parameter of a run in one JSON file (SI units).
+
+Schema (all keys optional; missing ones take the defaults of :func:`default_scenario`, the
+paper's Section 5 example; unknown keys are errors, to catch typos)::
+
+    {
+      "name": "section5",
+      "vehicle": {"semi_axes": [a1, a2, a3], "fluid_density": rho, "gravity": g,
+                  "moving_mass": mbar, "hull_cg": [3], "hull_centre": [3],
+                  "hull_inertia": null | 3x3 (about the body origin),
+                  "added_inertia": null | 6x6 ((Omega, v) ordering, about the body origin)},
+      "controller": {"type": "potential_shaping" | "damped_potential_shaping" | "none",
+                     "K": [k1, k2, k3] (N/m), "D": [d1, d2, d3] (N s/m)},
+      "initial": {"position": [3] (world, m), "quaternion": [w, x, y, z] (body to world),
+                  "velocity": [3] (body, m/s), "angular_velocity": [3] (body, rad/s),
+                  "mass_position": [3] (body, m), "mass_velocity": [3] (body, m/s)},
+      "t_final": seconds, "dt": seconds (fixed-step models' step and the output interval)
+    }
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .control import DOWN_QUATERNION, damped_potential_shaping, potential_shaping
+from .dynamics import State, zero_control
+from .params import VehicleParams
+
+__all__ = ["Scenario", "ControllerSpec", "default_scenario", "load_scenario", "parse_scenario",
+           "CONTROLLER_TYPES", "DEFAULT_SPEED", "DEFAULT_GAMMA"]
+
+CONTROLLER_TYPES = ("potential_shaping", "damped_potential_shaping", "none")
+# Section 5 example: descent at 0.5 m/s (a typical glider speed) with the mass 0.3 m below the
+# centre of buoyancy, about twice Theorem 5.1's gamma_crit = 0.154 m (docs/model.md).
+DEFAULT_SPEED = 0.5
+DEFAULT_GAMMA = 0.3
+DEFAULT_K12 = 1500.0  # N/m, about 2.2x Theorem 5.1's k_crit = 673 N/m
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ControllerSpec:
+    """Controller of a scenario: type, K (3,) [N/m], D (3,) [N s/m]."""
+
+    type: str = "potential_shaping"
+    K: tuple = (0.0, 0.0, 0.0)
+    D: tuple = (0.0, 0.0, 0.0)
+
+    def build(self):
+        """The control callable u(t, State) -> (3,) [N]."""
+        if self.type == "none":
+            return zero_control
+        if self.type == "potential_shaping":
+            return potential_shaping(self.K)
+        return damped_potential_shaping(self.K, self.D)
+
+    def to_dict(self) -> dict:
+        return {"type": self.type, "K": list(self.K), "D": list(self.D)}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scenario:
+    """A complete run: vehicle, controller, initial State, horizon t_final [s], step dt [s]."""
+
+    vehicle: VehicleParams
+    controller: ControllerSpec
+    initial: State
+    t_final: float
+    dt: float
+    name: str = "scenario"
+
+    @property
+    def times(self) -> np.ndarray:
+        """Sample times 0, dt, ..., t_final (t_final must be a whole number of steps)."""
+        return np.arange(self.steps + 1) * self.dt
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.t_final / self.dt))
+
+    def with_(self, **changes) -> "Scenario":
+        """A copy with some fields replaced (validated again)."""
+        return parse_scenario({**self.to_dict(), **changes})
+
+    def to_dict(self) -> dict:
+        """The JSON-ready dictionary (every default filled in)."""
+        return {
+            "name": self.name,
+            "vehicle": self.vehicle.to_dict(),
+            "controller": self.controller.to_dict(),
+            "initial": {k: np.asarray(v).tolist() for k, v in self.initial._asdict().items()},
+            "t_final": self.t_final,
+            "dt": self.dt,
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+
+def _default_dict() -> dict:
+    vehicle = VehicleParams()
+    k3 = vehicle.moving_mass * vehicle.gravity / DEFAULT_GAMMA
+    # The paper's example run: equilibrium (9) perturbed in attitude (about 6 deg about body 1),
+    # rates, and the mass's position and velocity.
+    tilt = math.radians(6.0)
+    q_tilt = np.array([math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0])
+    from ._linalg import quat_mul
+    quat = quat_mul(DOWN_QUATERNION, q_tilt)
+    return {
+        "name": "section5",
+        "vehicle": vehicle.to_dict(),
+        "controller": {"type": "potential_shaping", "K": [DEFAULT_K12, DEFAULT_K12, k3],
+                       "D": [0.0, 0.0, 0.0]},
+        "initial": {"position": [0.0, 0.0, 0.0], "quaternion": quat.tolist(),
+                    "velocity": [0.0, 0.0, DEFAULT_SPEED], "angular_velocity": [0.02, -0.01, 0.03],
+                    "mass_position": [0.01, -0.005, DEFAULT_GAMMA], "mass_velocity": [0.0, 0.005, 0.0]},
+        "t_final": 20.0,
+        "dt": 0.001,
+    }
+
+
+def default_scenario() -> Scenario:
+    """The paper's Section 5 example (stable descent, Theorem 5.1 holds with margin)."""
+    return parse_scenario(_default_dict())
+
+
+def _merge(defaults: dict, given: dict, where: str) -> dict:
+    if not isinstance(given, dict):
+        raise ValueError(f"{where} must be a JSON object, got {given!r}")
+    unknown = sorted(set(given) - set(defaults))
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {unknown}; known: {sorted(defaults)}")
+    out = dict(defaults)
+    for key, value in given.items():
+        if isinstance(defaults[key], dict):
+            out[key] = _merge(defaults[key], value, f"{where}.{key}")
+        else:
+            out[key] = value
+    return out
+
+
+def _vec(where: str, value, shape=(3,)) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where} must be numbers of shape {shape}, got {value!r}") from None
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{where} must be finite numbers of shape {shape}, got {value!r}")
+    return arr
+
+
+def _time(where: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{where} must be a positive number of seconds, got {value!r}")
+    return float(value)
+
+
+def parse_scenario(data: dict) -> Scenario:
+    """Validate a scenario dictionary (defaults filled in); ValueError names the bad field."""
+    d = _merge(_default_dict(), data, "scenario")
+    v = d["vehicle"]
+    try:
+        vehicle = VehicleParams(**v)
+    except ValueError as exc:
+        raise ValueError(f"scenario.{exc}") from None
+
+    c = d["controller"]
+    if c["type"] not in CONTROLLER_TYPES:
+        raise ValueError(f"scenario.controller.type must be one of {CONTROLLER_TYPES}, got {c['type']!r}")
+    controller = ControllerSpec(c["type"], tuple(_vec("scenario.controller.K", c["K"])),
+                                tuple(_vec("scenario.controller.D", c["D"])))
+
+    i = d["initial"]
+    quat = _vec("scenario.initial.quaternion", i["quaternion"], (4,))
+    if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
+        raise ValueError(f"scenario.initial.quaternion must be a unit quaternion (w, x, y, z), "
+                         f"got norm {np.linalg.norm(quat):.9g}: {i['quaternion']!r}")
+    mass_pos = _vec("scenario.initial.mass_position", i["mass_position"])
+    if np.sum((mass_pos / vehicle.semi_axes) ** 2) >= 1.0:
+        raise ValueError(f"scenario.initial.mass_position {mass_pos.tolist()} is outside the hull "
+                         f"ellipsoid with semi-axes {vehicle.semi_axes.tolist()}")
+    initial = State(_vec("scenario.initial.position", i["position"]), quat / np.linalg.norm(quat),
+                    _vec("scenario.initial.angular_velocity", i["angular_velocity"]),
+                    _vec("scenario.initial.velocity", i["velocity"]), mass_pos,
+                    _vec("scenario.initial.mass_velocity", i["mass_velocity"]))
+
+    t_final = _time("scenario.t_final", d["t_final"])
+    dt = _time("scenario.dt", d["dt"])
+    steps = t_final / dt
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise ValueError(f"scenario.t_final ({t_final}) must be a whole number of steps dt ({dt})")
+    if round(steps) > 10_000_000:
+        raise ValueError(f"scenario: t_final / dt = {steps:.3g} steps is more than 1e7")
+    if not isinstance(d["name"], str):
+        raise ValueError(f"scenario.name must be a string, got {d['name']!r}")
+    return Scenario(vehicle, controller, initial, t_final, dt, d["name"])
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario JSON file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"scenario file not found: {path}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"scenario file {path} is not valid JSON: {exc}") from None
+    return parse_scenario(data)

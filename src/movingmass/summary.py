@@ -1,0 +1,39 @@
+"""Numbers that describe a run: attitude, mass travel and the conserved quantities' drift."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import State, casimirs1, gamma_of, hamiltonian1, reduced_of, state_to_case1
+from .scenario import Scenario
+
+__all__ = ["tilt_deg", "summarize"]
+
+
+def tilt_deg(quaternion: np.ndarray) -> np.ndarray:
+    """Angle between the long (body 3) axis and the downward vertical [deg], shape (...,)."""
+    return np.degrees(np.arccos(np.clip(gamma_of(quaternion)[..., 2], -1.0, 1.0)))
+
+
+def summarize(scenario: Scenario, t: np.ndarray, states: State) -> dict:
+    """A JSON-ready summary; the energy drift is given only for conservative controllers."""
+    p = scenario.vehicle.arrays()
+    x1 = reduced_of(state_to_case1(states, p))
+    cas = casimirs1(x1)
+    tilt = tilt_deg(states.quaternion)
+    out = {
+        "t_final": float(t[-1]),
+        "samples": int(t.size),
+        "final_position": states.position[-1].tolist(),
+        "final_tilt_deg": float(tilt[-1]),
+        "max_tilt_deg": float(tilt.max()),
+        "max_mass_offset": float(np.abs(states.mass_position - states.mass_position[0]).max()),
+        "casimir_drift": np.abs(cas - cas[0]).max(axis=0).tolist(),
+    }
+    if scenario.controller.type in ("potential_shaping", "none"):
+        k = np.asarray(scenario.controller.K) if scenario.controller.type != "none" else np.zeros(3)
+        r = states.mass_position
+        energy = hamiltonian1(x1, p) + 0.5 * np.sum(k * r * r, axis=-1)
+        out["energy_drift"] = float(np.abs(energy - energy[0]).max())
+        out["energy_scale"] = float(np.abs(energy).max())
+    return out
