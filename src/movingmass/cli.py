@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-# One entry per subcommand module; a module that is not there yet is skipped.
+# One entry per subcommand module (each must exist: the parser imports them all).
 COMMAND_MODULES = [
     "movingmass._cmd_simulate",
 ]
