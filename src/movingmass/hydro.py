@@ -17,7 +17,10 @@ __all__ = ["ellipsoid_kappas", "ellipsoid_added_inertia", "shift_added_inertia"]
 
 
 def _check_semi_axes(semi_axes) -> np.ndarray:
-    a = np.asarray(semi_axes, dtype=float)
+    try:
+        a = np.asarray(semi_axes, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"semi_axes must be three positive finite lengths [m], got {semi_axes!r}") from None
     if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ValueError(f"semi_axes must be three positive finite lengths [m], got {semi_axes!r}")
     return a
