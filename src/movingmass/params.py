@@ -235,7 +235,7 @@ def case2_inertia(p: DynamicsArrays, r: np.ndarray) -> np.ndarray:
     rh = hat(np.broadcast_to(r, batch + (3,)))
     rg = hat(np.broadcast_to(p.hull_cg, batch + (3,)))
     eye = np.broadcast_to(np.eye(3), batch + (3, 3))
-    out = np.zeros(batch + (9, 9))
+    out = np.zeros(batch + (9, 9), dtype=np.result_type(r, p.theta))  # complex for complex-step tests
     out[..., :3, :3] = p.J_b - mbar * rh @ rh
     out[..., :3, 3:6] = mb * rg + mbar * rh
     out[..., :3, 6:] = mbar * rh
