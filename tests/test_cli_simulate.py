@@ -1,0 +1,52 @@
+"""``movingmass simulate``: the .npz contract, the JSON summary and error handling."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from movingmass.cli import main
+from movingmass.scenario import default_scenario, parse_scenario
+
+
+def test_reference_run_writes_the_contract(tmp_path, capsys):
+    out = tmp_path / "run.npz"
+    scen = tmp_path / "s.json"
+    scen.write_text(json.dumps({"t_final": 1.0, "dt": 0.01, "controller": {"type": "none"}}))
+    assert main(["simulate", "--model", "reference", "--scenario", str(scen), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    data = np.load(out)
+    assert data["t"].shape == (101,)
+    for name, width in [("position", 3), ("quaternion", 4), ("velocity", 3), ("angular_velocity", 3),
+                        ("mass_position", 3), ("mass_velocity", 3)]:
+        assert data[name].shape == (101, width)
+    used = parse_scenario(json.loads(str(data["scenario"])))
+    assert used.to_dict()["controller"]["type"] == "none" and used.t_final == 1.0
+    assert used.to_dict()["vehicle"] == default_scenario().to_dict()["vehicle"]  # defaults filled in
+    np.testing.assert_allclose(data["position"][-1], summary["final_position"])
+    # u = 0 conserves H1: the summary's drift is the integrator's, near round-off.
+    assert summary["energy_drift"] < 1e-9 * summary["energy_scale"]
+
+
+def test_t_final_override_and_bad_output(tmp_path, capsys):
+    out = tmp_path / "run.npz"
+    assert main(["simulate", "--t-final", "0.5", "--out", str(out), "--json"]) == 0
+    assert np.load(out)["t"][-1] == 0.5
+    capsys.readouterr()
+    assert main(["simulate", "--t-final", "0.5", "--out", str(tmp_path / "nope" / "x.npz")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["simulate", "--t-final", "0.5", "--out", str(tmp_path / "x.txt")]) == 2
+    assert main(["simulate", "--t-final", "-1", "--out", str(out)]) == 2
+    assert "t_final" in capsys.readouterr().err
+
+
+def test_malformed_scenario_is_a_clear_error_and_writes_nothing(tmp_path):
+    scen = tmp_path / "s.json"
+    scen.write_text(json.dumps({"vehicle": {"fluid_density": -3}}))
+    out = tmp_path / "run.npz"
+    proc = subprocess.run([sys.executable, "-m", "movingmass.cli", "simulate", "--scenario", str(scen),
+                           "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "scenario.vehicle.fluid_density" in proc.stderr and "Traceback" not in proc.stderr
+    assert list(tmp_path.iterdir()) == [scen]
