@@ -1,0 +1,190 @@
+"""Baseline policies for the vehicle tasks and their mean returns over seeds.
+
+* ``potential_shaping``: the paper's law u = -K (r_mbar - r*) (Section 5);
+* ``damping_injection``: u = -K (r_mbar - r*) - D r_mbar-dot, which bleeds the energy that
+  potential shaping alone conserves;
+* ``random``: u uniform in the action bounds.
+
+Descent and recover use the paper's law exactly, u = -K r_mbar (- D r_mbar-dot), whose
+equilibrium holds the mass at gamma e3 = mbar g K^-1 e3 below the centre of buoyancy.
+
+Reorient needs the hull to balance tilted. At rest it balances when the mass lies along gravity,
+r = gamma* Gamma*, where Gamma* is the body-frame gravity direction once the target is reached
+(the current Gamma turned by the smallest rotation that takes the target onto the long axis) and
+gamma* <= gamma keeps the mass within 60 % of the sliders' travel. The policies then servo the
+mass to r_t = gamma* Gamma* against its whole weight, u = -K (r - r_t) - mbar g Gamma (- D rdot):
+the shaped potential of the mass is (r - r_t).K(r - r_t)/2 and the hull is a pendulum whose
+centre of gravity sits at r_t. A mass held fixed in the hull dissipates nothing, so reorient's
+damping injection also shifts r_t by -c (Gamma x Omega): the weight of the mass then exerts the
+moment -c mbar g Omega_perp on the hull. (Shifting the paper's law instead, u = -K (r - r*), leaves the
+mass only millimetres off the axis while the hull is still near vertical -- the lateral
+compliance mbar g / k1 = 6.5 cm is as large as the offset gamma* sin(angle) it should hold --
+and it stalls a few degrees from the start; measured, see docs/tasks.md.)
+
+Gains K are the default scenario's (Theorem 5.1 with margin); D is chosen here (see docs/tasks.md).
+
+Command (prints the table of docs/tasks.md)::
+
+    PYTHONPATH=src python -m movingmass.tasks.baselines --seeds 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from ..scenario import DEFAULT_GAMMA, default_scenario
+
+__all__ = ["POLICIES", "DEFAULT_DAMPING", "make_policy", "run_episode", "evaluate", "main"]
+
+POLICIES = ("potential_shaping", "damping_injection", "random")
+# D [N s/m] per axis: about 1.2x critical damping of the mass on the lateral springs
+# (2 sqrt(k1 mbar) = 245 N s/m) and 0.9x on the axial one (2 sqrt(327 * 10) = 114 N s/m);
+# the lateral motion of the mass is what takes energy out of the hull's swing. Chosen from
+# D in {30, 100, 300, 1000} on recover (docs/tasks.md).
+DEFAULT_DAMPING = (300.0, 300.0, 100.0)
+# Reorient's damping injection also moves the mass's set-point against the swing of the hull,
+# r_t -> r_t - c (Gamma x Omega), so gravity on the mass exerts the moment -c mbar g Omega_perp;
+# c [m s/rad]: 0.05 m of offset per rad/s.
+DEFAULT_RATE_DAMPING = 0.05
+_SETPOINT_MARGIN = 0.6  # gamma* uses at most 60 % of the slider travel along Gamma*
+
+
+def _rotate_onto(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x turned by the smallest rotation that takes unit vector a onto unit vector b."""
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(a @ b)
+    if s < 1e-12:
+        return x.copy() if c > 0 else -x  # aligned (or opposite: any half turn; reflect)
+    k = axis / s
+    return x * c + np.cross(k, x) * s + k * (k @ x) * (1 - c)
+
+
+class ShapedPolicy:
+    """u = -K (r - r*) - D rdot, clipped to the action bounds; callable on a dm_env TimeStep."""
+
+    def __init__(self, K, D, weight: float, gamma: float, half_ranges, u_max: float,
+                 rate_damping: float = 0.0):
+        self._c = float(rate_damping)
+        self.K, self.D = np.asarray(K, dtype=float), np.asarray(D, dtype=float)
+        self._weight, self._gamma = float(weight), float(gamma)
+        self._half = np.asarray(half_ranges, dtype=float)
+        self._u_max = float(u_max)
+
+    def setpoint(self, obs):
+        """(r_t, Gamma_t): where the law holds the mass and the gravity direction it aims for."""
+        e3 = np.array([0.0, 0.0, 1.0])
+        if "target" not in obs:
+            return self._gamma * e3, e3
+        target = obs["target"] / np.linalg.norm(obs["target"])
+        g_star = _rotate_onto(target, e3, obs["gravity"])
+        g_star /= np.linalg.norm(g_star)
+        room = np.min(self._half / np.maximum(np.abs(g_star), 1e-12))
+        return min(self._gamma, _SETPOINT_MARGIN * room) * g_star, g_star
+
+    def __call__(self, time_step) -> np.ndarray:
+        obs = time_step.observation
+        r, rdot, gravity = obs["mass_position"], obs["mass_velocity"], obs["gravity"]
+        r_t, g_t = self.setpoint(obs)
+        if "target" in obs:
+            # Servo the mass to r_t against its whole weight (see the module docstring).
+            r_t = r_t - self._c * np.cross(gravity, obs["body_rates"])
+            u = -self.K * (r - r_t) - self._weight * gravity
+        else:
+            u = -self.K * (r - r_t) - self._weight * g_t  # = -K r, the paper's law
+        return np.clip(u - self.D * rdot, -self._u_max, self._u_max)
+
+
+class RandomPolicy:
+    """u uniform in [-u_max, u_max]^3, from its own seeded generator."""
+
+    def __init__(self, u_max: float, seed: int):
+        self._u_max = float(u_max)
+        self._rng = np.random.default_rng(seed)
+
+    def __call__(self, time_step) -> np.ndarray:
+        return self._rng.uniform(-self._u_max, self._u_max, 3)
+
+
+def make_policy(name: str, env, seed: int = 0, damping=DEFAULT_DAMPING):
+    """Policy ``name`` (one of POLICIES) for environment ``env`` (its task's vehicle and bounds)."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; known: {list(POLICIES)}")
+    u_max = float(env.action_spec().maximum[0])
+    if name == "random":
+        return RandomPolicy(u_max, seed)
+    params = env.task.params
+    K = default_scenario().controller.K
+    D = damping if name == "damping_injection" else (0.0, 0.0, 0.0)
+    ranges = env.physics.vehicle.ranges
+    half = np.minimum(-ranges[:, 0], ranges[:, 1])
+    half = np.where(np.isfinite(half), half, env.physics.vehicle.semi_axes / np.sqrt(3.0))
+    c = DEFAULT_RATE_DAMPING if name == "damping_injection" else 0.0
+    return ShapedPolicy(K, D, params.moving_mass * params.gravity, DEFAULT_GAMMA, half, u_max, c)
+
+
+def run_episode(env, policy) -> float:
+    """Undiscounted return of one episode (from reset to the last step)."""
+    time_step = env.reset()
+    total = 0.0
+    while not time_step.last():
+        time_step = env.step(policy(time_step))
+        total += time_step.reward
+    return total
+
+
+def evaluate(task: str, policy: str, seeds, time_limit=None, hydro=None) -> np.ndarray:
+    """Returns (len(seeds),) of ``policy`` on ``task``, one fresh environment per seed."""
+    from . import load
+    out = []
+    for seed in seeds:
+        kwargs = {"random": int(seed), "hydro": hydro}
+        if time_limit is not None:
+            kwargs["time_limit"] = time_limit
+        env = load(task, task_kwargs=kwargs)
+        out.append(run_episode(env, make_policy(policy, env, seed=int(seed))))
+    return np.array(out)
+
+
+def main(argv=None) -> int:
+    from tqdm import tqdm
+
+    from . import ALL_TASKS, CONTROL_TIMESTEP
+    parser = argparse.ArgumentParser(prog="python -m movingmass.tasks.baselines",
+                                     description="Mean returns of the baseline policies per task.")
+    parser.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
+    parser.add_argument("--tasks", nargs="+", default=list(ALL_TASKS), choices=list(ALL_TASKS))
+    parser.add_argument("--time-limit", type=float, default=None, help="override each task's episode length [s]")
+    parser.add_argument("--hydro", default=None, help="hydrodynamics backend passed to build_model")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a Markdown table")
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds must be at least 1, got {args.seeds}")
+    seeds = range(args.seeds)
+    results = {}
+    with tqdm(total=len(args.tasks) * len(POLICIES) * args.seeds, desc="episodes", file=sys.stderr) as bar:
+        for task in args.tasks:
+            for policy in POLICIES:
+                returns = []
+                for seed in seeds:
+                    returns.extend(evaluate(task, policy, [seed], args.time_limit, args.hydro))
+                    bar.update()
+                r = np.array(returns)
+                results[(task, policy)] = {"mean": float(r.mean()), "std": float(r.std()),
+                                           "min": float(r.min()), "max": float(r.max())}
+    if args.json:
+        print(json.dumps({f"{t}/{p}": v for (t, p), v in results.items()}, indent=2))
+        return 0
+    print(f"Returns over seeds 0..{args.seeds - 1} (one step = {CONTROL_TIMESTEP} s, reward per step in [0, 1])\n")
+    print("| task | policy | mean | std | min | max |")
+    print("|---|---|---|---|---|---|")
+    for (t, p), v in results.items():
+        print(f"| {t} | {p} | {v['mean']:.1f} | {v['std']:.1f} | {v['min']:.1f} | {v['max']:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

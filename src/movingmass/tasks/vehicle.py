@@ -1,0 +1,367 @@
+"""dm_control domain ``vehicle``: the moving-mass underwater vehicle, in the suite's style.
+
+The physics is the project's MuJoCo model (``movingmass.mjcf.build_model``: the shared scene
+with its cameras, hydrodynamics from the native plugin or the Python callback). Actions are the
+internal force u_int on the moving mass [N], body axes, bounded per axis by
+:func:`actuator_force_limit`. Three tasks:
+
+* ``descent``  -- hold steady long-axis descent from a perturbed start (tilt <= 10 deg);
+* ``recover``  -- return to long-axis descent from a tilt of 60-90 deg;
+* ``reorient`` -- bring the long axis, from rest, to a commanded direction 20-60 deg off vertical.
+
+Every episode starts with the total linear momentum the task can live with: straight down with
+the magnitude of steady descent at ``speed`` (descent, recover), or zero (reorient). Linear
+momentum is conserved in the world (the paper's model has no drag), so this choice decides which
+steady motions are reachable at all; see docs/tasks.md.
+An episode terminates (discount 0) when the mass would leave the hull: it reaches an end stop of
+its sliders (the model's ranges are the largest box inside the hull ellipsoid) or the ellipsoid.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers, rewards
+from dm_env import specs
+
+from .._linalg import quat_mul
+from ..control import DOWN_QUATERNION
+from ..dynamics import State
+from ..params import VehicleParams
+from ..scenario import DEFAULT_GAMMA, DEFAULT_SPEED
+from .model_io import VehicleIndex
+
+__all__ = ["SUITE", "Physics", "Descent", "Recover", "Reorient", "actuator_force_limit",
+           "descent", "recover", "reorient", "CONTROL_TIMESTEP", "PHYSICS_TIMESTEP"]
+
+SUITE = containers.TaggedTasks()
+
+# RK4 at 5 ms: the fastest closed-loop motion (the mass on a 1500 N/m spring, 10 kg) has
+# omega dt ~ 0.06 rad, so RK4's local error ~ (omega dt)^5 / 120 ~ 1e-8 per step;
+# tests/test_tasks.py checks the task physics against the DOP853 reference.
+PHYSICS_TIMESTEP = 0.005
+CONTROL_TIMESTEP = 0.02  # 50 Hz: a small embedded controller's rate; 4 physics steps per action
+_TIME_LIMIT = {"descent": 20.0, "recover": 30.0, "reorient": 20.0}
+_E3 = np.array([0.0, 0.0, 1.0])
+
+
+def actuator_force_limit(params: VehicleParams) -> float:
+    """Per-axis bound on u_int [N]: twice the moving mass's weight, 2 mbar g (196 N by default).
+
+    Holding the mass against its own weight at any attitude needs mbar g; the factor 2 leaves as
+    much again to accelerate it. A small lead-screw drive gives this: F = 2 pi eta T / lead =
+    2 pi 0.3 0.3 N m / 2 mm ~ 280 N for a 0.3 N m motor and a 30 %-efficient 2 mm-lead screw.
+    """
+    return 2.0 * params.moving_mass * params.gravity
+
+
+class Physics(dm_mujoco.Physics):
+    """Physics with named accessors of the vehicle (all vectors in hull body axes unless said)."""
+
+    @property
+    def vehicle(self) -> VehicleIndex:
+        """Addresses of the hull and mass in this model (cached)."""
+        index = getattr(self, "_vehicle_index", None)
+        if index is None:
+            index = VehicleIndex(self.model.ptr)
+            self._vehicle_index = index
+        return index
+
+    def gravity_direction(self) -> np.ndarray:
+        """Gamma = R^T (0, 0, -1): the direction of gravity in body axes, (3,) unit vector."""
+        return self.vehicle.gravity_direction(self.data.ptr)
+
+    def long_axis(self) -> np.ndarray:
+        """World direction of the hull's long (body 3-) axis, (3,) unit vector."""
+        return self.vehicle.rotation(self.data.ptr)[:, 2].copy()
+
+    def tilt(self) -> float:
+        """Angle between the long axis and straight down [rad], in [0, pi]."""
+        return float(np.arccos(np.clip(self.gravity_direction()[2], -1.0, 1.0)))
+
+    def body_rates(self) -> np.ndarray:
+        """Angular velocity Omega [rad/s], (3,)."""
+        return self.vehicle.get_state(self.data.ptr).angular_velocity
+
+    def body_velocity(self) -> np.ndarray:
+        """Velocity v of the body origin [m/s], (3,)."""
+        return self.vehicle.get_state(self.data.ptr).velocity
+
+    def mass_position(self) -> np.ndarray:
+        """Moving-mass position r_mbar [m], (3,)."""
+        return self.vehicle.get_state(self.data.ptr).mass_position
+
+    def mass_velocity(self) -> np.ndarray:
+        """Moving-mass velocity relative to the hull r_mbar-dot [m/s], (3,)."""
+        return self.vehicle.get_state(self.data.ptr).mass_velocity
+
+    def descent_speed(self) -> float:
+        """Downward world speed of the body origin [m/s] (negative when rising)."""
+        return float(-self.vehicle.world_velocity(self.data.ptr)[2])
+
+    def hull_fill(self) -> float:
+        """sum (r_i / a_i)^2 of the mass about the hull ellipsoid: >= 1 means outside the hull."""
+        return self.vehicle.hull_fill(self.data.ptr)
+
+    def mass_leaving_hull(self) -> bool:
+        """True when the mass reaches a slider end stop (the edge of the hull's usable interior)
+        or lies outside the hull ellipsoid."""
+        return self.vehicle.at_end_stop(self.data.ptr) or self.hull_fill() >= 1.0
+
+    def vehicle_state(self) -> State:
+        """The full physical State (position, quaternion, rates, velocity, mass)."""
+        return self.vehicle.get_state(self.data.ptr)
+
+    def set_vehicle_state(self, state: State) -> None:
+        """Write a State into qpos/qvel and recompute derived quantities."""
+        self.vehicle.set_state(self.data.ptr, state)
+        self.forward()
+
+    def set_internal_force(self, u) -> None:
+        """Set the actuators so that the internal force on the mass is u [N], (3,)."""
+        self.vehicle.set_force(self.data.ptr, u)
+
+
+# ----- initial states -----------------------------------------------------------------------
+def _axis_angle(axis, angle) -> np.ndarray:
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+
+
+def tilted_quaternion(tilt: float, azimuth: float, roll: float) -> np.ndarray:
+    """Hull orientation with the long axis ``tilt`` [rad] off straight down, leaning toward the
+    world azimuth ``azimuth`` [rad], rolled by ``roll`` [rad] about the long axis. (4,) (w,x,y,z)."""
+    q_roll = _axis_angle(_E3, roll)                       # body frame, first
+    horizontal = np.array([-np.sin(azimuth), np.cos(azimuth), 0.0])
+    # Rotating "down" (0,0,-1) about h = (-sin az, cos az, 0) by -tilt leans it toward az.
+    q_tilt = _axis_angle(horizontal, -tilt)
+    return quat_mul(q_tilt, quat_mul(DOWN_QUATERNION, q_roll))
+
+
+def velocity_for_momentum(params: VehicleParams, quaternion, omega, r, rdot, momentum_world) -> np.ndarray:
+    """Body velocity v (3,) [m/s] that gives total linear momentum ``momentum_world`` [kg m/s].
+
+    Uses Case 2's P = M_2(r)[3:6] (Omega, v, r_mbar-dot) (rows of the linear momentum).
+    """
+    from .._linalg import quat_to_mat
+    rot = quat_to_mat(np.asarray(quaternion, dtype=float))
+    m2 = params.M2(np.asarray(r, dtype=float))[3:6]
+    rhs = rot.T @ np.asarray(momentum_world, dtype=float) - m2[:, :3] @ omega - m2[:, 6:] @ rdot
+    return np.linalg.solve(m2[:, 3:6], rhs)
+
+
+def descent_momentum(params: VehicleParams, speed: float, gamma: float) -> np.ndarray:
+    """World linear momentum (3,) [kg m/s] of the steady descent (9) at ``speed``, mass at gamma e3."""
+    eta = np.concatenate([np.zeros(3), speed * _E3, np.zeros(3)])
+    p_body = params.M2(gamma * _E3)[3:6] @ eta
+    from .._linalg import quat_to_mat
+    return quat_to_mat(DOWN_QUATERNION) @ p_body
+
+
+# ----- tasks --------------------------------------------------------------------------------
+class _VehicleTask(base.Task):
+    """Common parts: action = u_int, observations, termination when the mass leaves the hull."""
+
+    def __init__(self, params: VehicleParams | None = None, speed: float = DEFAULT_SPEED,
+                 gamma: float = DEFAULT_GAMMA, random=None):
+        self._params = params or VehicleParams()
+        self._speed = float(speed)
+        self._gamma = float(gamma)
+        self._u_max = actuator_force_limit(self._params)
+        super().__init__(random=random)
+
+    @property
+    def params(self) -> VehicleParams:
+        return self._params
+
+    def action_spec(self, physics):
+        bound = np.full(3, self._u_max)
+        return specs.BoundedArray((3,), np.float64, -bound, bound, name="u_int")
+
+    def before_step(self, action, physics):
+        physics.set_internal_force(np.clip(action, -self._u_max, self._u_max))
+
+    def initialize_episode(self, physics):
+        physics.set_vehicle_state(self.initial_state())
+        super().initialize_episode(physics)
+
+    def initial_state(self) -> State:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _state(self, quaternion, omega, r, rdot, momentum) -> State:
+        v = velocity_for_momentum(self._params, quaternion, omega, r, rdot, momentum)
+        return State(np.zeros(3), quaternion, omega, v, r, rdot)
+
+    def get_observation(self, physics):
+        s = physics.vehicle_state()
+        obs = collections.OrderedDict()
+        obs["gravity"] = physics.gravity_direction()
+        obs["body_rates"] = s.angular_velocity
+        obs["body_velocity"] = s.velocity
+        obs["mass_position"] = s.mass_position
+        obs["mass_velocity"] = s.mass_velocity
+        return obs
+
+    def get_termination(self, physics):
+        if physics.mass_leaving_hull():
+            return 0.0
+        return None
+
+    @staticmethod
+    def _steady(physics) -> float:
+        """1 while the swing rate |(Omega_1, Omega_2)| is below 0.01 rad/s, 0.1 at 0.2 rad/s.
+
+        Spin about the long axis is left out: it does not disturb the descent, and for an
+        axisymmetric hull gravity exerts no moment about that axis to remove it.
+        """
+        return rewards.tolerance(np.linalg.norm(physics.body_rates()[:2]), bounds=(0.0, 0.01),
+                                 margin=0.2, value_at_margin=0.1, sigmoid="gaussian")
+
+
+class Descent(_VehicleTask):
+    """Hold steady long-axis descent from a start tilted up to ``max_tilt`` [rad]."""
+
+    def __init__(self, max_tilt: float = np.radians(10.0), **kwargs):
+        self._max_tilt = float(max_tilt)
+        super().__init__(**kwargs)
+
+    def initial_state(self) -> State:
+        rnd = self.random
+        quat = tilted_quaternion(rnd.uniform(0.0, self._max_tilt), rnd.uniform(0, 2 * np.pi),
+                                 rnd.uniform(0, 2 * np.pi))
+        omega = rnd.normal(0.0, 0.05, 3)
+        r = self._gamma * _E3 + rnd.uniform(-0.02, 0.02, 3)
+        rdot = rnd.normal(0.0, 0.01, 3)
+        return self._state(quat, omega, r, rdot, descent_momentum(self._params, self._speed, self._gamma))
+
+    def get_reward(self, physics):
+        upright = rewards.tolerance(physics.tilt(), bounds=(0.0, np.radians(2.0)),
+                                    margin=np.radians(20.0), value_at_margin=0.1, sigmoid="gaussian")
+        return upright * (1.0 + self._steady(physics)) / 2.0
+
+
+class Recover(Descent):
+    """Return to long-axis descent from a tilt of ``min_tilt``..``max_tilt`` [rad] (60-90 deg)."""
+
+    def __init__(self, min_tilt: float = np.radians(60.0), max_tilt: float = np.radians(90.0), **kwargs):
+        if not 0.0 <= min_tilt <= max_tilt <= np.pi:
+            raise ValueError(f"need 0 <= min_tilt <= max_tilt <= pi, got {min_tilt!r}, {max_tilt!r}")
+        self._min_tilt = float(min_tilt)
+        super().__init__(max_tilt=max_tilt, **kwargs)
+
+    def initial_state(self) -> State:
+        rnd = self.random
+        quat = tilted_quaternion(rnd.uniform(self._min_tilt, self._max_tilt),
+                                 rnd.uniform(0, 2 * np.pi), rnd.uniform(0, 2 * np.pi))
+        omega = rnd.normal(0.0, 0.05, 3)
+        r = self._gamma * _E3 + rnd.uniform(-0.02, 0.02, 3)
+        rdot = rnd.normal(0.0, 0.01, 3)
+        return self._state(quat, omega, r, rdot, descent_momentum(self._params, self._speed, self._gamma))
+
+    def get_reward(self, physics):
+        upright = rewards.tolerance(physics.tilt(), bounds=(0.0, np.radians(5.0)),
+                                    margin=np.radians(60.0), value_at_margin=0.1, sigmoid="gaussian")
+        return upright * (1.0 + self._steady(physics)) / 2.0
+
+
+class Reorient(_VehicleTask):
+    """From rest near long-axis-down, point the long axis along a commanded world direction.
+
+    The target lies ``min_angle``..``max_angle`` [rad] off straight down, in the vertical plane
+    of the initial long axis: with zero linear and (almost) zero angular momentum the internal
+    mass can tilt the hull in that plane but cannot yaw it (gravity exerts no moment about the
+    vertical), so targets out of the plane would not be reachable by a steady pose.
+    """
+
+    def __init__(self, min_angle: float = np.radians(20.0), max_angle: float = np.radians(60.0), **kwargs):
+        if not 0.0 <= min_angle <= max_angle < np.pi / 2:
+            raise ValueError(f"need 0 <= min_angle <= max_angle < pi/2, got {min_angle!r}, {max_angle!r}")
+        self._min_angle, self._max_angle = float(min_angle), float(max_angle)
+        self._target = np.array([0.0, 0.0, -1.0])
+        super().__init__(**kwargs)
+
+    @property
+    def target(self) -> np.ndarray:
+        """Commanded world direction of the long axis, (3,) unit vector."""
+        return self._target.copy()
+
+    def initial_state(self) -> State:
+        rnd = self.random
+        azimuth = rnd.uniform(0, 2 * np.pi)
+        angle = rnd.uniform(self._min_angle, self._max_angle)
+        self._target = np.array([np.sin(angle) * np.cos(azimuth), np.sin(angle) * np.sin(azimuth),
+                                 -np.cos(angle)])
+        quat = tilted_quaternion(rnd.uniform(0.0, np.radians(5.0)), azimuth, rnd.uniform(0, 2 * np.pi))
+        omega = rnd.normal(0.0, 0.01, 3)
+        r = self._gamma * _E3 + rnd.uniform(-0.02, 0.02, 3)
+        rdot = rnd.normal(0.0, 0.01, 3)
+        return self._state(quat, omega, r, rdot, np.zeros(3))
+
+    def target_error(self, physics) -> float:
+        """Angle between the long axis and the commanded direction [rad]."""
+        return float(np.arccos(np.clip(physics.long_axis() @ self._target, -1.0, 1.0)))
+
+    def get_observation(self, physics):
+        obs = super().get_observation(physics)
+        obs["target"] = physics.vehicle.rotation(physics.data.ptr).T @ self._target
+        return obs
+
+    def get_reward(self, physics):
+        aligned = rewards.tolerance(self.target_error(physics), bounds=(0.0, np.radians(3.0)),
+                                    margin=np.radians(30.0), value_at_margin=0.1, sigmoid="gaussian")
+        return aligned * (1.0 + self._steady(physics)) / 2.0
+
+
+# ----- environments -------------------------------------------------------------------------
+def make_physics(params: VehicleParams | None = None, hydro: str | None = None) -> Physics:
+    """The project's scene (vehicle, cameras) as a task Physics, RK4 at PHYSICS_TIMESTEP.
+
+    hydro: "plugin", "callback" (installed for as long as the Physics lives) or None for the
+    package default (the native plugin when it is built, else the callback).
+    """
+    import weakref
+
+    from dm_control.mujoco import wrapper
+
+    from .. import callback, mjcf
+    from .._plugin import default_backend
+    params = params or VehicleParams()
+    hydro = default_backend() if hydro is None else hydro
+    model = mjcf.build_model(params, hydro, scene=True, ctrl_limit=actuator_force_limit(params),
+                             timestep=PHYSICS_TIMESTEP, integrator="RK4")
+    physics = Physics.from_model(wrapper.MjModel(model))
+    if hydro == "callback":
+        callback.install()
+        weakref.finalize(physics, callback.uninstall)
+    return physics
+
+
+def _environment(task_cls, name, time_limit, random, params, hydro, environment_kwargs, **task_kwargs):
+    physics = make_physics(params, hydro)
+    task = task_cls(params=params, random=random, **task_kwargs)
+    environment_kwargs = dict(environment_kwargs or {})
+    environment_kwargs.setdefault("control_timestep", CONTROL_TIMESTEP)
+    limit = _TIME_LIMIT[name] if time_limit is None else time_limit
+    return control.Environment(physics, task, time_limit=limit, **environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def descent(time_limit=None, random=None, params=None, hydro=None, environment_kwargs=None, **task_kwargs):
+    """Hold steady long-axis descent from a perturbed start."""
+    return _environment(Descent, "descent", time_limit, random, params, hydro, environment_kwargs, **task_kwargs)
+
+
+@SUITE.add("benchmarking")
+def recover(time_limit=None, random=None, params=None, hydro=None, environment_kwargs=None, **task_kwargs):
+    """Return to long-axis descent from a tilt of 60 degrees or more."""
+    return _environment(Recover, "recover", time_limit, random, params, hydro, environment_kwargs, **task_kwargs)
+
+
+@SUITE.add("benchmarking")
+def reorient(time_limit=None, random=None, params=None, hydro=None, environment_kwargs=None, **task_kwargs):
+    """Bring the long axis to a commanded direction using only the internal mass."""
+    return _environment(Reorient, "reorient", time_limit, random, params, hydro, environment_kwargs, **task_kwargs)
