@@ -73,3 +73,12 @@ def quat_rate(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
 def normalize(q: np.ndarray) -> np.ndarray:
     """q / |q| along the last axis."""
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """Rotation angle [rad] between orientations q1, q2 (..., 4); sign-of-q invariant."""
+    # From the relative rotation conj(q1) q2 = (cos a/2, sin a/2 n): atan2 keeps full relative
+    # precision for tiny angles, where 1 - (q1 . q2)^2 would round to zero.
+    conj = q1 * np.array([1.0, -1.0, -1.0, -1.0])
+    rel = quat_mul(normalize(conj), normalize(q2))
+    return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
