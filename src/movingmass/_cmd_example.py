@@ -1,0 +1,102 @@
+"""``movingmass example``: the main job -- the paper's Section 5 example end to end.
+
+Simulates the default scenario with the reference integrator and with the MuJoCo model,
+measures their difference, writes both trajectories (.npz), a plot (PNG) and the default
+videos, prints a summary, and exits non-zero if MuJoCo departs from the reference by more
+than the validation bounds.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ._cmd_simulate import _progress_bar, write_npz
+from ._linalg import quat_angle
+from .scenario import default_scenario
+from .summary import summarize
+
+# The bar of the MuJoCo model (RK4, dt = 1 ms, 20 s) against the reference: issue 3 and
+# docs/validation.md; RK4's truncation error at this step is ~1e-10, so 1e-8 has margin.
+BOUNDS = {"position_m": 1e-8, "orientation_rad": 1e-8, "mass_position_m": 1e-8}
+
+
+def register(sub) -> None:
+    p = sub.add_parser("example", help="run the paper's Section 5 example: reference vs MuJoCo, plot, videos")
+    p.add_argument("--out-dir", type=Path, default=Path("out"), help="trajectories and plot (default: out/)")
+    p.add_argument("--renders-dir", type=Path, default=Path("renders"), help="videos (default: renders/)")
+    p.add_argument("--no-video", action="store_true", help="skip the videos")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(func=run)
+
+
+def errors(ref, sim) -> dict:
+    """Max over time of |MuJoCo - reference| per quantity."""
+    return {
+        "position_m": float(np.linalg.norm(sim.position - ref.position, axis=-1).max()),
+        "orientation_rad": float(quat_angle(sim.quaternion, ref.quaternion).max()),
+        "mass_position_m": float(np.linalg.norm(sim.mass_position - ref.mass_position, axis=-1).max()),
+        "velocity_m_s": float(np.linalg.norm(sim.velocity - ref.velocity, axis=-1).max()),
+        "angular_velocity_rad_s": float(np.linalg.norm(sim.angular_velocity - ref.angular_velocity, axis=-1).max()),
+    }
+
+
+def run(args) -> int:
+    from .mujoco_sim import simulate_scenario
+    from .plots import plot_example
+    from .reference_run import simulate_reference
+
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    scenario = default_scenario()
+    t = scenario.times
+    show = not args.json and sys.stderr.isatty()
+    timings = {}
+    runs = {}
+    for name, fn in (("reference", simulate_reference), ("mujoco", simulate_scenario)):
+        update, close = _progress_bar(show, name)
+        start = time.perf_counter()
+        try:
+            runs[name] = fn(scenario, progress=update)
+        finally:
+            close()
+        timings[name] = round(time.perf_counter() - start, 2)
+        write_npz(args.out_dir / f"example_{name}.npz", t, runs[name], scenario)
+    err = errors(runs["reference"], runs["mujoco"])
+    plot = args.out_dir / "example.png"
+    plot_example(t, runs["reference"], runs["mujoco"], plot,
+                 "Section 5 example: potential-shaping descent, reference vs MuJoCo")
+    videos = []
+    if not args.no_video:
+        from .render import render_defaults
+        args.renders_dir.mkdir(parents=True, exist_ok=True)
+        videos = [str(p) for p in render_defaults(args.renders_dir)]
+    failed = [k for k, bound in BOUNDS.items() if not err[k] <= bound]
+    summary = {
+        "scenario": scenario.name,
+        "reference": summarize(scenario, t, runs["reference"]),
+        "mujoco_minus_reference": err,
+        "bounds": BOUNDS,
+        "validated": not failed,
+        "seconds": timings,
+        "outputs": [str(args.out_dir / f"example_{n}.npz") for n in runs] + [str(plot)] + videos,
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        ref = summary["reference"]
+        print(f"Section 5 example, {scenario.t_final:g} s at dt = {scenario.dt:g} s")
+        print(f"  reference: max tilt {ref['max_tilt_deg']:.3f} deg, final tilt {ref['final_tilt_deg']:.3f} deg, "
+              f"energy drift {ref['energy_drift']:.2e} J, Casimir drift {max(ref['casimir_drift']):.2e}")
+        for k, v in err.items():
+            bound = BOUNDS.get(k)
+            mark = "" if bound is None else f"  (bound {bound:.0e}: {'ok' if v <= bound else 'EXCEEDED'})"
+            print(f"  MuJoCo - reference, max {k}: {v:.3e}{mark}")
+        print("  wrote " + ", ".join(summary["outputs"]))
+    if failed:
+        print(f"movingmass example: validation bound exceeded for {failed}", file=sys.stderr)
+        return 1
+    return 0
