@@ -1,0 +1,418 @@
+"""The MuJoCo model of the vehicle: built from VehicleParams with MjSpec, checked at load.
+
+``models/movingmass/movingmass.xml`` is the template (named default classes, visuals, cameras,
+the ``home`` keyframe) and holds the numbers of ``VehicleParams()``. :func:`build_spec` reads it
+and patches every physical number from a VehicleParams (one source of truth), then adds the
+hydrodynamics of the chosen backend:
+
+* ``"callback"``: the numeric ``movingmass_hydro:hull`` (Theta, rho, V, c) that
+  :mod:`movingmass.callback` acts on (the callback must be installed when stepping);
+* ``"plugin"``: the C plugin ``movingmass.hydrodynamics`` (issue 4, SPEC_HYDRO.md) with explicit
+  numbers (density, volume, centre, added_inertia as 21 numbers); compiling needs its library;
+* ``"mujoco_fluid"``: MuJoCo's own ellipsoid fluid model (``fluidshape="ellipsoid"``, all five
+  drag/lift coefficients 0, ``<option density=rho>``, viscosity 0) plus our buoyancy only: the
+  callback numeric with Theta = 0, so the callback adds rho V g at c and leaves M alone;
+* ``"none"``: the rigid bodies in vacuum (gravity only).
+
+:func:`check_model` compares a compiled model with a VehicleParams and raises ValueError naming
+the first field that differs; :func:`load_model` loads a file and checks it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from .callback import NUMERIC_PREFIX, pack_numeric, unpack_numeric
+from .control import equilibrium
+from .params import VehicleParams
+
+__all__ = ["MODEL_DIR", "MODEL_XML", "SCENE_XML", "HYDRO_BACKENDS", "EPS_INERTIA", "PLUGIN_NAME",
+           "SLIDER_JOINTS", "ACTUATORS", "build_spec", "build_model", "build_multi_spec",
+           "check_model", "load_model", "slider_ranges", "plugin_config", "hydro_backend"]
+
+MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "movingmass"
+MODEL_XML = MODEL_DIR / "movingmass.xml"
+SCENE_XML = MODEL_DIR / "scene.xml"
+HYDRO_BACKENDS = ("callback", "plugin", "mujoco_fluid", "none")
+PLUGIN_NAME = "movingmass.hydrodynamics"
+# The point mass needs a non-zero inertia in MuJoCo; the hull gives up the same amount
+# (SPEC_HYDRO.md), so the total rotational inertia is exactly the paper's.
+EPS_INERTIA = 1e-6
+HULL = "hull"
+MASS = "mass"
+SLIDER_JOINTS = ("mass_x", "mass_y", "mass_z")
+ACTUATORS = ("u_x", "u_y", "u_z")
+# Relative tolerance of check_model: the XML prints numbers with 16-17 significant digits and
+# the compiler diagonalises the inertia (eigen-decomposition, ~1e-15 relative); 1e-10 is far
+# above that round-off and far below any real mismatch (a number typed to 6 digits: ~1e-7).
+CHECK_RTOL = 1e-10
+
+
+def slider_ranges(params: VehicleParams) -> np.ndarray:
+    """(3, 2) slide ranges [m]: the box c +- a_i/sqrt(3), the largest box inside the ellipsoid."""
+    half = params.semi_axes / np.sqrt(3.0)
+    c = params.hull_centre
+    return np.stack([c - half, c + half], axis=1)
+
+
+def _home(params: VehicleParams):
+    """The ``home`` keyframe: equilibrium (9) of the default example for these parameters."""
+    from .scenario import DEFAULT_GAMMA, DEFAULT_SPEED  # lazy: scenario imports this package
+
+    k3 = params.moving_mass * params.gravity / DEFAULT_GAMMA
+    eq = equilibrium(params, (0.0, 0.0, k3), DEFAULT_SPEED)
+    R = np.diag([1.0, -1.0, -1.0])  # quaternion (0, 1, 0, 0)
+    qpos = np.concatenate([eq.position, eq.quaternion, eq.mass_position])
+    qvel = np.concatenate([R @ eq.velocity, eq.angular_velocity, eq.mass_velocity])
+    ctrl = -k3 * eq.mass_position
+    return qpos, qvel, ctrl
+
+
+def plugin_config(params: VehicleParams) -> dict[str, str]:
+    """Config of the C plugin instance (SPEC_HYDRO.md), explicit numbers from params."""
+    th = params.theta
+    upper = [th[i, j] for i in range(6) for j in range(i, 6)]
+    fmt = lambda xs: " ".join(repr(float(x)) for x in xs)  # noqa: E731 (17 digits round-trip)
+    return {"density": repr(float(params.fluid_density)), "volume": repr(float(params.volume)),
+            "centre": fmt(params.hull_centre), "added_inertia": fmt(upper)}
+
+
+def _principal(inertia: np.ndarray):
+    """(principal moments (3,), quaternion (4,) of the principal axes) of a 3x3 inertia."""
+    if not np.count_nonzero(inertia - np.diag(np.diag(inertia))):
+        return np.diag(inertia).copy(), np.array([1.0, 0.0, 0.0, 0.0])
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, axes.reshape(-1))
+    return moments, quat
+
+
+def _check_backend(hydro: str) -> None:
+    if hydro not in HYDRO_BACKENDS:
+        raise ValueError(f"hydro must be one of {HYDRO_BACKENDS}, got {hydro!r}")
+
+
+def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slider_limits: bool,
+                   ctrl_limit) -> None:
+    hull = spec.body(HULL)
+    mass = spec.body(MASS)
+    if hull is None or mass is None:
+        raise ValueError(f"template lacks body {HULL!r} or {MASS!r}")
+    # Hull: mass m_b at its CG r_g, inertia about the CG minus the point mass's eps.
+    hull.mass = params.hull_mass
+    hull.ipos = params.hull_cg
+    inertia = params.hull_inertia_cg - EPS_INERTIA * np.eye(3)
+    hull.inertia, hull.iquat = _principal(inertia)
+    geom = spec.geom(HULL)
+    geom.size = params.semi_axes
+    geom.pos = params.hull_centre
+    geom.quat = [1.0, 0.0, 0.0, 0.0]
+    marker = spec.geom("nose_marker")
+    if marker is not None:  # a thin stripe from the centre towards the nose (+e3)
+        c = params.hull_centre
+        marker.fromto = np.concatenate([c, c + [0.0, 0.0, 0.9 * params.semi_axes[2]]])
+    # Point mass.
+    mass.pos = [0.0, 0.0, 0.0]
+    mass.quat = [1.0, 0.0, 0.0, 0.0]
+    mass.mass = params.moving_mass
+    mass.ipos = [0.0, 0.0, 0.0]
+    mass.inertia = [EPS_INERTIA] * 3
+    for name, rng in zip(SLIDER_JOINTS, slider_ranges(params)):
+        joint = spec.joint(name)
+        joint.range = rng
+        joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE if slider_limits else mujoco.mjtLimited.mjLIMITED_FALSE
+    for name in ACTUATORS:
+        act = spec.actuator(name)
+        if ctrl_limit is None:
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        else:
+            lim = float(ctrl_limit)
+            if not np.isfinite(lim) or lim <= 0:
+                raise ValueError(f"ctrl_limit must be a positive force [N], got {ctrl_limit!r}")
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-lim, lim]
+    # Hydrodynamics.
+    numeric_name = NUMERIC_PREFIX + HULL
+    old = spec.numeric(numeric_name)
+    if old is not None:
+        spec.delete(old)
+    if hydro == "callback":
+        spec.add_numeric(name=numeric_name, data=pack_numeric(
+            params.theta, params.fluid_density, params.volume, params.hull_centre))
+    elif hydro == "mujoco_fluid":
+        # Buoyancy only from the callback (Theta = 0); the added mass comes from MuJoCo.
+        spec.add_numeric(name=numeric_name, data=pack_numeric(
+            np.zeros((6, 6)), params.fluid_density, params.volume, params.hull_centre))
+        geom.fluid_ellipsoid = 1.0
+        geom.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]  # blunt, slender, angular drag, Kutta, Magnus
+    elif hydro == "plugin":
+        instance = f"{HULL}_hydro"
+        plugin = spec.add_plugin(name=instance, plugin_name=PLUGIN_NAME, active=True)
+        plugin.config = plugin_config(params)
+        hull.plugin.name = instance
+        hull.plugin.plugin_name = PLUGIN_NAME
+        hull.plugin.active = True
+
+
+def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, scene: bool = False,
+               slider_limits: bool = True, ctrl_limit: float | None = None,
+               timestep: float | None = None, integrator: str | None = None) -> mujoco.MjSpec:
+    """MjSpec of the vehicle (or of the scene, ``scene=True``) with the numbers of ``params``.
+
+    hydro: one of HYDRO_BACKENDS. slider_limits: keep the slides' ranges (inside the hull).
+    ctrl_limit: |u_i| bound [N] (None: unlimited). timestep [s], integrator ("RK4", "Euler",
+    "implicit", "implicitfast"): override the template's RK4 at 1 ms.
+    """
+    params = VehicleParams() if params is None else params
+    if not isinstance(params, VehicleParams):
+        raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+    _check_backend(hydro)
+    path = SCENE_XML if scene else MODEL_XML
+    if not path.is_file():
+        raise FileNotFoundError(f"model template not found: {path}")
+    spec = mujoco.MjSpec.from_file(str(path))
+    spec.option.gravity = [0.0, 0.0, -params.gravity]
+    if hydro == "mujoco_fluid":
+        spec.option.density = params.fluid_density
+        spec.option.viscosity = 0.0
+        spec.option.wind = [0.0, 0.0, 0.0]
+    else:
+        spec.option.density = 0.0
+        spec.option.viscosity = 0.0
+    if timestep is not None:
+        if not np.isfinite(timestep) or timestep <= 0:
+            raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
+        spec.option.timestep = float(timestep)
+    if integrator is not None:
+        spec.option.integrator = _integrator(integrator)
+    _patch_vehicle(spec, params, hydro, slider_limits, ctrl_limit)
+    key = spec.key("home")
+    if key is not None:
+        qpos, qvel, ctrl = _home(params)
+        n_extra = len(key.qpos) - qpos.size  # scene objects after the vehicle keep their values
+        key.qpos = np.concatenate([qpos, np.asarray(key.qpos)[qpos.size:]]) if n_extra > 0 else qpos
+        key.qvel = np.concatenate([qvel, np.asarray(key.qvel)[qvel.size:]]) if len(key.qvel) > qvel.size else qvel
+        key.ctrl = ctrl
+    return spec
+
+
+INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+
+
+def _integrator(name: str):
+    try:
+        return INTEGRATORS[str(name).lower()]
+    except KeyError:
+        raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {name!r}") from None
+
+
+def _ensure_plugin() -> None:
+    """Load the C plugin library (issue 4) if it exists; a clear error otherwise."""
+    try:
+        from . import _plugin  # noqa: F401  (written by the plugin issue)
+    except ImportError as exc:
+        raise RuntimeError(f"hydro='plugin' needs the movingmass C plugin (mjplugin/, "
+                           f"movingmass._plugin): {exc}") from None
+    load = getattr(_plugin, "load", None) or getattr(_plugin, "load_plugin", None)
+    if load is not None:
+        load()
+
+
+def hydro_backend(spec_or_model) -> str:
+    """Which hydro backend a model/spec was built with (from its numerics, plugins, option)."""
+    m = spec_or_model
+    if isinstance(m, mujoco.MjSpec):
+        m = m.compile()
+    names = [m.numeric(i).name for i in range(m.nnumeric)]
+    ours = [n for n in names if n.startswith(NUMERIC_PREFIX)]
+    if m.nplugin:
+        return "plugin"
+    if ours:
+        theta, *_ = unpack_numeric(m.numeric(ours[0]).data)
+        return "mujoco_fluid" if not theta.any() and m.opt.density > 0 else "callback"
+    return "none"
+
+
+def build_model(params: VehicleParams | None = None, hydro: str = "callback", **kwargs) -> mujoco.MjModel:
+    """Compiled MjModel of :func:`build_spec` (same arguments), checked with :func:`check_model`."""
+    params = VehicleParams() if params is None else params
+    spec = build_spec(params, hydro, **kwargs)
+    if hydro == "plugin":
+        _ensure_plugin()
+    model = spec.compile()
+    check_model(model, params, hydro=hydro, slider_limits=kwargs.get("slider_limits", True))
+    return model
+
+
+def build_multi_spec(vehicles: Sequence[tuple], hydro: str = "callback", **kwargs) -> mujoco.MjSpec:
+    """One model with several vehicles: vehicles = [(prefix, VehicleParams, position (3,)), ...].
+
+    Vehicle k's bodies, joints and actuators are named prefix + the single-vehicle names
+    (e.g. "v1/hull", "v1/mass_x", "v1/u_x"); its hydro numeric is "movingmass_hydro:" + prefix
+    + "hull". The keyframes of the single-vehicle template are dropped.
+    """
+    _check_backend(hydro)
+    if hydro == "plugin":
+        raise ValueError("build_multi_spec: hydro='plugin' is not supported (one instance per hull "
+                         "would need renaming); use 'callback'")
+    if not vehicles:
+        raise ValueError("build_multi_spec needs at least one vehicle")
+    parent = mujoco.MjSpec()
+    first = None
+    for prefix, params, pos in vehicles:
+        if not isinstance(prefix, str) or not prefix:
+            raise ValueError(f"vehicle prefix must be a non-empty string, got {prefix!r}")
+        child = build_spec(params, hydro, **kwargs)
+        for key in list(child.keys):
+            child.delete(key)
+        if first is None:
+            first = child
+            parent.option.gravity = child.option.gravity
+            parent.option.timestep = child.option.timestep
+            parent.option.integrator = child.option.integrator
+            parent.option.density = child.option.density
+            parent.option.viscosity = child.option.viscosity
+            parent.compiler.autolimits = True
+        elif child.option.gravity[2] != first.option.gravity[2]:
+            raise ValueError("all vehicles of one model must share the gravity")
+        frame = parent.worldbody.add_frame(pos=np.asarray(pos, dtype=float))
+        parent.attach(child, prefix=prefix, frame=frame)
+    # The numeric's name must be exactly movingmass_hydro:<body name>.
+    for numeric in list(parent.numerics):
+        name = numeric.name
+        i = name.find(NUMERIC_PREFIX)
+        if i > 0:
+            numeric.name = NUMERIC_PREFIX + name[:i] + name[i + len(NUMERIC_PREFIX):]
+    return parent
+
+
+# ----- checking a compiled model against VehicleParams ----------------------------------------
+def _close(where: str, got, want, rtol: float = CHECK_RTOL, scale=None) -> None:
+    got = np.asarray(got, dtype=float)
+    want = np.asarray(want, dtype=float)
+    if got.shape != want.shape:
+        raise ValueError(f"model/params mismatch: {where} has shape {got.shape}, params give {want.shape}")
+    s = np.abs(want).max() if scale is None else scale
+    if not np.allclose(got, want, rtol=0.0, atol=rtol * max(s, 1e-300)):
+        raise ValueError(f"model/params mismatch: {where} is {np.round(got, 15).tolist()}, "
+                         f"VehicleParams give {np.round(want, 15).tolist()}")
+
+
+def _id(m, obj, name: str) -> int:
+    i = mujoco.mj_name2id(m, obj, name)
+    if i < 0:
+        raise ValueError(f"model/params mismatch: the model has no {obj.name[6:].lower()} named {name!r}")
+    return i
+
+
+def _quat_mat(q) -> np.ndarray:
+    out = np.empty(9)
+    mujoco.mju_quat2Mat(out, np.asarray(q, dtype=float))
+    return out.reshape(3, 3)
+
+
+def check_model(m: mujoco.MjModel, params: VehicleParams | None = None, *, hydro: str | None = None,
+                prefix: str = "", slider_limits: bool = True) -> None:
+    """Raise ValueError naming the first number of ``m`` that differs from ``params``.
+
+    Checks gravity, hull mass, CG and inertia, the point mass and its eps inertia, the ellipsoid
+    geom (semi-axes, centre), the three slides (axes, ranges inside the hull), the three force
+    actuators, and the hydrodynamics of backend ``hydro`` (None: whichever the model carries).
+    """
+    params = VehicleParams() if params is None else params
+    B = mujoco.mjtObj
+    _close("opt.gravity", m.opt.gravity, [0.0, 0.0, -params.gravity])
+    hull = _id(m, B.mjOBJ_BODY, prefix + HULL)
+    mass = _id(m, B.mjOBJ_BODY, prefix + MASS)
+    if m.body_parentid[hull] != 0 or m.body_jntnum[hull] != 1 or \
+            m.jnt_type[m.body_jntadr[hull]] != mujoco.mjtJoint.mjJNT_FREE:
+        raise ValueError(f"model/params mismatch: body {prefix + HULL!r} must hang from the world on one free joint")
+    if m.body_parentid[mass] != hull:
+        raise ValueError(f"model/params mismatch: body {prefix + MASS!r} must be a child of {prefix + HULL!r}")
+    _close(f"body_mass[{prefix}{HULL}] (m_b)", m.body_mass[hull], params.hull_mass)
+    _close(f"body_ipos[{prefix}{HULL}] (hull_cg)", m.body_ipos[hull], params.hull_cg,
+           scale=params.semi_axes.max())
+    r = _quat_mat(m.body_iquat[hull])
+    inertia = r @ np.diag(m.body_inertia[hull]) @ r.T
+    _close(f"hull inertia about its CG (body_inertia/iquat[{prefix}{HULL}])", inertia,
+           params.hull_inertia_cg - EPS_INERTIA * np.eye(3))
+    _close(f"body_mass[{prefix}{MASS}] (moving_mass)", m.body_mass[mass], params.moving_mass)
+    _close(f"body_pos/ipos[{prefix}{MASS}]", np.concatenate([m.body_pos[mass], m.body_ipos[mass]]),
+           np.zeros(6), scale=params.semi_axes.max())
+    _close(f"body_quat[{prefix}{MASS}]", m.body_quat[mass], [1.0, 0.0, 0.0, 0.0], scale=1.0)
+    _close(f"body_inertia[{prefix}{MASS}] (eps)", m.body_inertia[mass], [EPS_INERTIA] * 3)
+    geom = _id(m, B.mjOBJ_GEOM, prefix + HULL)
+    if m.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID or m.geom_bodyid[geom] != hull:
+        raise ValueError(f"model/params mismatch: geom {prefix + HULL!r} must be an ellipsoid of body {prefix + HULL!r}")
+    _close(f"geom_size[{prefix}{HULL}] (semi_axes)", m.geom_size[geom], params.semi_axes)
+    _close(f"geom_pos[{prefix}{HULL}] (hull_centre)", m.geom_pos[geom], params.hull_centre,
+           scale=params.semi_axes.max())
+    _close(f"geom_quat[{prefix}{HULL}]", m.geom_quat[geom], [1.0, 0.0, 0.0, 0.0], scale=1.0)
+    half = params.semi_axes
+    for k, name in enumerate(SLIDER_JOINTS):
+        j = _id(m, B.mjOBJ_JOINT, prefix + name)
+        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE or m.jnt_bodyid[j] != mass:
+            raise ValueError(f"model/params mismatch: joint {prefix + name!r} must slide body {prefix + MASS!r}")
+        _close(f"jnt_axis[{prefix}{name}]", m.jnt_axis[j], np.eye(3)[k], scale=1.0)
+        if slider_limits:
+            if not m.jnt_limited[j]:
+                raise ValueError(f"model/params mismatch: joint {prefix + name!r} must be limited")
+            _close(f"jnt_range[{prefix}{name}]", m.jnt_range[j], slider_ranges(params)[k],
+                   scale=half.max())
+        a = _id(m, B.mjOBJ_ACTUATOR, prefix + ACTUATORS[k])
+        if (m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or m.actuator_trnid[a, 0] != j
+                or m.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED
+                or m.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE
+                or m.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE):
+            raise ValueError(f"model/params mismatch: actuator {prefix + ACTUATORS[k]!r} must be a "
+                             f"force (motor) actuator on joint {prefix + name!r}")
+        _close(f"actuator_gear/gainprm[{prefix}{ACTUATORS[k]}]",
+               [m.actuator_gear[a, 0], m.actuator_gainprm[a, 0]], [1.0, 1.0], scale=1.0)
+    _check_hydro(m, params, hydro, prefix, geom)
+
+
+def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> None:
+    name = NUMERIC_PREFIX + prefix + HULL
+    nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+    backend = hydro if hydro is not None else hydro_backend(m)
+    _check_backend(backend)
+    if backend in ("callback", "mujoco_fluid"):
+        if nid < 0:
+            raise ValueError(f"model/params mismatch: hydro={backend!r} needs the custom numeric {name!r}")
+        theta, rho, volume, centre = unpack_numeric(m.numeric_data[m.numeric_adr[nid]:
+                                                                   m.numeric_adr[nid] + m.numeric_size[nid]])
+        want = params.theta if backend == "callback" else np.zeros((6, 6))
+        _close(f"{name} Theta", theta, want, scale=np.abs(params.theta).max())
+        _close(f"{name} rho", rho, params.fluid_density)
+        _close(f"{name} V", volume, params.volume)
+        _close(f"{name} centre", centre, params.hull_centre, scale=params.semi_axes.max())
+    elif nid >= 0:
+        raise ValueError(f"model/params mismatch: hydro={backend!r} but the model carries {name!r}")
+    if backend == "mujoco_fluid":
+        _close("opt.density (rho)", m.opt.density, params.fluid_density)
+        _close("opt.viscosity", m.opt.viscosity, 0.0, scale=1.0)
+        fluid = m.geom_fluid[geom]
+        if fluid[0] != 1.0:
+            raise ValueError(f"model/params mismatch: geom {prefix + HULL!r} must use fluidshape='ellipsoid'")
+        _close(f"geom_fluid[{prefix}{HULL}] drag/lift coefficients", fluid[1:6], np.zeros(5), scale=1.0)
+    elif m.opt.density != 0.0 or m.opt.viscosity != 0.0:
+        raise ValueError(f"model/params mismatch: hydro={backend!r} needs MuJoCo's fluid model off "
+                         f"(density {m.opt.density}, viscosity {m.opt.viscosity})")
+
+
+def load_model(path=MODEL_XML, params: VehicleParams | None = None, hydro: str | None = None) -> mujoco.MjModel:
+    """Load an MJCF file and check it against ``params`` (default VehicleParams())."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"model file not found: {path}")
+    model = mujoco.MjModel.from_xml_path(str(path))
+    check_model(model, params, hydro=hydro)
+    return model

@@ -1,0 +1,240 @@
+"""Cross-validation of the MuJoCo model against the reference integrator of equations (2).
+
+Used by ``movingmass validate`` and by docs/validation.md; regenerate the doc's numbers and
+figure with ``PYTHONPATH=src python -m movingmass.validation --doc``.
+
+Cases (each 20 s, sampled every 10 ms): the Section 5 example (equilibrium (9) perturbed in
+attitude, rates, mass position and velocity), the same with r_g != 0 and a non-diagonal hull
+inertia, with the body origin off the ellipsoid centre (Theta_12 != 0, buoyancy off the origin),
+and with an arbitrary time-varying u_int added to the feedback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ._linalg import quat_mul
+from .dynamics import State, case1_rhs, case1_to_state, state_to_case1
+from .integrate import reference
+from .params import VehicleParams
+
+__all__ = ["Case", "cases", "trajectory_errors", "max_errors", "run_reference", "run_case",
+           "validate", "fluid_comparison", "BOUNDS", "QUANTITIES"]
+
+# Bars of issue 3 (RK4, dt = 1 ms, 20 s): hull position [m], orientation [rad], mass position [m].
+BOUNDS = {"position": 1e-8, "orientation": 1e-8, "mass_position": 1e-8}
+QUANTITIES = ("position", "orientation", "mass_position", "velocity", "angular_velocity", "mass_velocity")
+SAMPLE = 0.01  # s between compared samples
+T_FINAL = 20.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One cross-validation run: vehicle, initial State, control u(t, State), horizon [s]."""
+
+    name: str
+    description: str
+    params: VehicleParams
+    initial: State
+    control: Callable
+    t_final: float = T_FINAL
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(int(round(self.t_final / SAMPLE)) + 1) * SAMPLE
+
+
+def _time_varying(K):
+    k = np.asarray(K, dtype=float)
+
+    def control(t, s):
+        # Potential shaping plus an arbitrary smooth forcing [N] (not a function of the state).
+        return -k * s.mass_position + np.array(
+            [3.0 * np.sin(1.3 * t), 2.0 * np.cos(0.7 * t + 0.4), 5.0 * np.sin(0.3 * t) ** 2])
+
+    return control
+
+
+def cases() -> list[Case]:
+    """The cross-validation cases (see the module docstring)."""
+    from .scenario import default_scenario
+
+    sc = default_scenario()
+    feedback = sc.controller.build()
+    rg = sc.vehicle.with_(hull_cg=(0.006, -0.004, 0.02),
+                          hull_inertia=[[7.3, 0.05, -0.02], [0.05, 7.2, 0.03], [-0.02, 0.03, 0.6]])
+    # Centre of buoyancy towards the tail (up in the descent, keeping the vehicle bottom-heavy)
+    # and off the axis: Theta_12 != 0 and a buoyancy moment about the origin.
+    off = sc.vehicle.with_(hull_centre=(0.004, -0.003, -0.05))
+    return [
+        Case("section5", "Section 5 example, equilibrium (9) perturbed (attitude, rates, mass "
+             "position and velocity)", sc.vehicle, sc.initial, feedback),
+        Case("hull_cg", "r_g = (6, -4, 20) mm and a non-diagonal hull inertia", rg, sc.initial, feedback),
+        Case("off_centre", "body origin off the ellipsoid centre: c = (4, -3, -50) mm (Theta_12 != 0)",
+             off, sc.initial, feedback),
+        Case("time_varying_u", "u_int = -K r + (3 sin 1.3t, 2 cos(0.7t + 0.4), 5 sin^2 0.3t) N",
+             sc.vehicle, sc.initial, _time_varying(sc.controller.K)),
+    ]
+
+
+def _rotation_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """Angle [rad] of the rotation q1^-1 q2 between unit quaternions (T, 4) (sign-insensitive);
+    2 atan2(|vector part|, |w|) keeps full precision for tiny angles."""
+    r = quat_mul(q1 * np.array([1.0, -1.0, -1.0, -1.0]), q2)
+    return 2.0 * np.arctan2(np.linalg.norm(r[..., 1:], axis=-1), np.abs(r[..., 0]))
+
+
+def trajectory_errors(ref: State, other: State) -> dict[str, np.ndarray]:
+    """Per-sample errors (T,): |db| [m], rotation angle [rad], |dr_mbar| [m], |dv| [m/s],
+    |dOmega| [rad/s], |dr_mbar-dot| [m/s]."""
+    n = lambda a, b: np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)  # noqa: E731
+    return {
+        "position": n(ref.position, other.position),
+        "orientation": _rotation_angle(ref.quaternion, other.quaternion),
+        "mass_position": n(ref.mass_position, other.mass_position),
+        "velocity": n(ref.velocity, other.velocity),
+        "angular_velocity": n(ref.angular_velocity, other.angular_velocity),
+        "mass_velocity": n(ref.mass_velocity, other.mass_velocity),
+    }
+
+
+def max_errors(ref: State, other: State) -> dict[str, float]:
+    """Maximum over the samples of each quantity of :func:`trajectory_errors`."""
+    return {k: float(v.max()) for k, v in trajectory_errors(ref, other).items()}
+
+
+def run_reference(case: Case) -> State:
+    """The reference (DOP853, rtol = atol = 1e-12, on equations (1)-(2)) at case.times."""
+    p = case.params.arrays()
+    y = reference(case1_rhs, state_to_case1(case.initial, p), case.times, p, case.control)
+    return case1_to_state(y, p)
+
+
+def run_case(case: Case, dt: float = 1e-3, integrator: str = "RK4", hydro: str = "callback",
+             **kwargs) -> State:
+    """The MuJoCo model at case.times (callback hydrodynamics unless ``hydro`` says otherwise)."""
+    from .mujoco_sim import simulate_mujoco
+
+    return simulate_mujoco(case.params, case.initial, case.times, case.control, dt=dt,
+                           integrator=integrator, hydro=hydro, **kwargs)
+
+
+def validate(progress: bool = False) -> dict:
+    """Run every case (RK4 at 1 ms and 0.5 ms); returns a JSON-ready report with ``passed``."""
+    report = {"bounds": BOUNDS, "dt": 1e-3, "integrator": "RK4", "t_final": T_FINAL, "cases": {}}
+    todo = cases()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo) + 1, desc="validate", file=sys.stderr, leave=False)
+    passed = True
+    ref0 = None
+    for case in todo:
+        t0 = time.perf_counter()
+        ref = run_reference(case)
+        t1 = time.perf_counter()
+        mj = run_case(case)
+        t2 = time.perf_counter()
+        errs = max_errors(ref, mj)
+        ok = all(errs[k] <= b for k, b in BOUNDS.items())
+        passed &= ok
+        report["cases"][case.name] = {"description": case.description, "max_errors": errs,
+                                      "passed": ok, "seconds_reference": round(t1 - t0, 2),
+                                      "seconds_mujoco": round(t2 - t1, 2)}
+        if ref0 is None:
+            ref0, case0, err0 = ref, case, errs
+        if bar is not None:
+            bar.update()
+    # Convergence: RK4's global error falls 2^4 = 16x when dt halves.
+    half = max_errors(ref0, run_case(case0, dt=5e-4))
+    ratios = {k: err0[k] / half[k] for k in BOUNDS}
+    report["convergence"] = {"case": case0.name, "dt": [1e-3, 5e-4], "max_errors_half_dt": half,
+                             "ratio": ratios}
+    if bar is not None:
+        bar.update()
+        bar.close()
+    report["passed"] = bool(passed)
+    return report
+
+
+def fluid_comparison(case: Case | None = None) -> dict:
+    """Errors over time of the callback model and of MuJoCo's ellipsoid fluid model (+ our
+    buoyancy) against the reference, same case, RK4 at 1 ms."""
+    case = cases()[0] if case is None else case
+    ref = run_reference(case)
+    ours = trajectory_errors(ref, run_case(case, hydro="callback"))
+    fluid = trajectory_errors(ref, run_case(case, hydro="mujoco_fluid"))
+    return {"case": case.name, "t": case.times, "callback": ours, "mujoco_fluid": fluid}
+
+
+def plot_fluid_comparison(comp: dict, path: Path) -> None:
+    """PNG of |db|, angle and |dr_mbar| over time for both models (log scale)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharex=True)
+    titles = {"position": "hull position error [m]", "orientation": "orientation error [rad]",
+              "mass_position": "mass position error [m]"}
+    t = comp["t"]
+    for ax, key in zip(axes, titles):
+        for name, style in (("callback", "-"), ("mujoco_fluid", "--")):
+            e = np.maximum(comp[name][key], 1e-16)
+            label = "ours (added inertia in M, callback)" if name == "callback" else \
+                "MuJoCo ellipsoid fluid model + buoyancy"
+            ax.semilogy(t, e, style, label=label)
+        ax.set_title(titles[key])
+        ax.set_xlabel("t [s]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"MuJoCo vs the reference of equations (2), case {comp['case']}, RK4 dt = 1 ms")
+    fig.tight_layout()
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def _orders(case: Case, integrator: str, dts=(2e-3, 1e-3, 5e-4), t_final: float = 2.0) -> dict:
+    """Observed order of ``integrator``: log2 of the error ratio for halved dt (2 s horizon)."""
+    short = dataclasses.replace(case, t_final=t_final)
+    ref = run_reference(short)
+    errs = [max_errors(ref, run_case(short, dt=dt, integrator=integrator)) for dt in dts]
+    return {"dt": list(dts), "max_errors": errs,
+            "order": {k: [float(np.log2(a[k] / b[k])) for a, b in zip(errs, errs[1:])] for k in BOUNDS}}
+
+
+def _doc_numbers(out_png: Path) -> dict:
+    report = validate(progress=True)
+    case0 = cases()[0]
+    report["orders"] = {integ: _orders(case0, integ) for integ in ("Euler", "implicitfast", "implicit")}
+    comp = fluid_comparison(case0)
+    plot_fluid_comparison(comp, out_png)
+    report["fluid_comparison"] = {name: {k: float(v.max()) for k, v in comp[name].items()}
+                                  for name in ("callback", "mujoco_fluid")}
+    report["figure"] = str(out_png)
+    return report
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m movingmass.validation",
+                                     description="Numbers and figure of docs/validation.md")
+    parser.add_argument("--doc", action="store_true", help="also integrator orders and the fluid comparison + PNG")
+    parser.add_argument("--png", type=Path, default=Path("docs/validation_fluid.png"))
+    args = parser.parse_args(argv)
+    report = _doc_numbers(args.png) if args.doc else validate(progress=True)
+    print(json.dumps(report, indent=2, default=float))
+    return 0 if report["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
