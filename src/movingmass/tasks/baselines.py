@@ -19,7 +19,7 @@ damping injection also shifts r_t by -c (Gamma x Omega): the weight of the mass 
 moment -c mbar g Omega_perp on the hull. (Shifting the paper's law instead, u = -K (r - r*), leaves the
 mass only millimetres off the axis while the hull is still near vertical -- the lateral
 compliance mbar g / k1 = 6.5 cm is as large as the offset gamma* sin(angle) it should hold --
-and it stalls a few degrees from the start; measured, see docs/tasks.md.)
+and it stalled: in a trial (seeds 0 and 1) the long axis stayed 35-55 deg off target for 20 s.)
 
 Gains K are the default scenario's (Theorem 5.1 with margin); D is chosen here (see docs/tasks.md).
 
@@ -38,7 +38,7 @@ import numpy as np
 
 from ..scenario import DEFAULT_GAMMA, default_scenario
 
-__all__ = ["POLICIES", "DEFAULT_DAMPING", "make_policy", "run_episode", "evaluate", "main"]
+__all__ = ["POLICIES", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "evaluate", "main"]
 
 POLICIES = ("potential_shaping", "damping_injection", "random")
 # D [N s/m] per axis: about 1.2x critical damping of the mass on the lateral springs
@@ -50,6 +50,18 @@ DEFAULT_DAMPING = (300.0, 300.0, 100.0)
 # r_t -> r_t - c (Gamma x Omega), so gravity on the mass exerts the moment -c mbar g Omega_perp;
 # c [m s/rad]: 0.05 m of offset per rad/s.
 DEFAULT_RATE_DAMPING = 0.05
+# Documented return bands (docs/tasks.md): mean +- 4 std over seeds 0..19 from
+# ``python -m movingmass.tasks.baselines --seeds 20``, clipped to [0, episode steps]; the test
+# checks a seed outside that set (BAND_TEST_SEED) lands inside.
+RETURN_BANDS = {
+    "descent": {"potential_shaping": (0.0, 228.9), "damping_injection": (572.1, 1000.0),
+                "random": (0.0, 12.1)},
+    "recover": {"potential_shaping": (0.0, 1.6), "damping_injection": (494.4, 985.3),
+                "random": (0.0, 1.3)},
+    "reorient": {"potential_shaping": (0.0, 5.4), "damping_injection": (532.7, 1000.0),
+                 "random": (0.0, 4.5)},
+}
+BAND_TEST_SEED = 20
 _SETPOINT_MARGIN = 0.6  # gamma* uses at most 60 % of the slider travel along Gamma*
 
 
@@ -126,18 +138,19 @@ def make_policy(name: str, env, seed: int = 0, damping=DEFAULT_DAMPING):
     return ShapedPolicy(K, D, params.moving_mass * params.gravity, DEFAULT_GAMMA, half, u_max, c)
 
 
-def run_episode(env, policy) -> float:
-    """Undiscounted return of one episode (from reset to the last step)."""
+def run_episode(env, policy) -> tuple[float, int]:
+    """(undiscounted return, number of steps) of one episode from reset to its last step."""
     time_step = env.reset()
-    total = 0.0
+    total, steps = 0.0, 0
     while not time_step.last():
         time_step = env.step(policy(time_step))
         total += time_step.reward
-    return total
+        steps += 1
+    return total, steps
 
 
-def evaluate(task: str, policy: str, seeds, time_limit=None, hydro=None) -> np.ndarray:
-    """Returns (len(seeds),) of ``policy`` on ``task``, one fresh environment per seed."""
+def evaluate(task: str, policy: str, seeds, time_limit=None, hydro=None):
+    """(returns, lengths), each (len(seeds),), of ``policy`` on ``task``; a fresh env per seed."""
     from . import load
     out = []
     for seed in seeds:
@@ -146,7 +159,8 @@ def evaluate(task: str, policy: str, seeds, time_limit=None, hydro=None) -> np.n
             kwargs["time_limit"] = time_limit
         env = load(task, task_kwargs=kwargs)
         out.append(run_episode(env, make_policy(policy, env, seed=int(seed))))
-    return np.array(out)
+    returns, lengths = zip(*out)
+    return np.array(returns), np.array(lengths)
 
 
 def main(argv=None) -> int:
@@ -168,21 +182,27 @@ def main(argv=None) -> int:
     with tqdm(total=len(args.tasks) * len(POLICIES) * args.seeds, desc="episodes", file=sys.stderr) as bar:
         for task in args.tasks:
             for policy in POLICIES:
-                returns = []
+                returns, lengths = [], []
                 for seed in seeds:
-                    returns.extend(evaluate(task, policy, [seed], args.time_limit, args.hydro))
+                    r, n = evaluate(task, policy, [seed], args.time_limit, args.hydro)
+                    returns.append(r[0])
+                    lengths.append(n[0])
                     bar.update()
-                r = np.array(returns)
+                r, n = np.array(returns), np.array(lengths)
                 results[(task, policy)] = {"mean": float(r.mean()), "std": float(r.std()),
-                                           "min": float(r.min()), "max": float(r.max())}
+                                           "min": float(r.min()), "max": float(r.max()),
+                                           "band": [float(max(0.0, r.mean() - 4 * r.std())),
+                                                    float(r.mean() + 4 * r.std())],
+                                           "mean_steps": float(n.mean())}
     if args.json:
         print(json.dumps({f"{t}/{p}": v for (t, p), v in results.items()}, indent=2))
         return 0
     print(f"Returns over seeds 0..{args.seeds - 1} (one step = {CONTROL_TIMESTEP} s, reward per step in [0, 1])\n")
-    print("| task | policy | mean | std | min | max |")
-    print("|---|---|---|---|---|---|")
+    print("| task | policy | mean | std | min | max | band (mean +- 4 std) | mean steps |")
+    print("|---|---|---|---|---|---|---|---|")
     for (t, p), v in results.items():
-        print(f"| {t} | {p} | {v['mean']:.1f} | {v['std']:.1f} | {v['min']:.1f} | {v['max']:.1f} |")
+        print(f"| {t} | {p} | {v['mean']:.1f} | {v['std']:.1f} | {v['min']:.1f} | {v['max']:.1f} "
+              f"| {v['band'][0]:.1f} - {v['band'][1]:.1f} | {v['mean_steps']:.0f} |")
     return 0
 
 
