@@ -13,6 +13,7 @@ import sys
 # One entry per subcommand module (each must exist: the parser imports them all).
 COMMAND_MODULES = [
     "movingmass._cmd_simulate",
+    "movingmass._cmd_render",
 ]
 
 

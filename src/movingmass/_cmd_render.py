@@ -1,0 +1,34 @@
+"""``movingmass render``: an offscreen video of a scenario (mujoco.Renderer + mediapy/ffmpeg)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="render a scenario to a video (.mp4 or .gif)",
+                       description="Simulate a scenario in MuJoCo and render it offscreen "
+                                   "(MUJOCO_GL=egl by default) to a video.")
+    p.add_argument("scenario", type=Path, help="scenario JSON file (e.g. renders/scenarios/stable_descent.json)")
+    p.add_argument("-o", "--out", type=Path, required=True, help="output video, .mp4 or .gif")
+    p.add_argument("--seconds", type=float, help="length [s] (default: the scenario's t_final)")
+    p.add_argument("--size", default="640x360", help="frame size WxH in pixels (default 640x360)")
+    p.add_argument("--fps", type=int, default=25, help="frames per second (default 25)")
+    p.add_argument("--compare", type=Path, help="a second scenario drawn side by side")
+    p.add_argument("--camera", default="follow", help="camera of the scene (default: follow, tracking the hull)")
+    p.add_argument("--hydro", choices=("plugin", "callback"), help="hydrodynamics backend (default: plugin if built)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .render import RenderError, RenderSettings, parse_size, render_video
+    width, height = parse_size(args.size)
+    settings = RenderSettings(args.seconds, width, height, args.fps, args.camera)
+    try:
+        out = render_video(args.scenario, args.out, settings, compare=args.compare, hydro=args.hydro)
+    except RenderError as exc:
+        print(f"movingmass render: error: {exc}", file=sys.stderr)
+        return 2
+    print(out)
+    return 0

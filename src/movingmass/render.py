@@ -1,0 +1,270 @@
+"""Offscreen videos of a scenario: MuJoCo physics, mujoco.Renderer frames, mediapy/ffmpeg output.
+
+The physics runs first (``movingmass.mujoco_sim.simulate_mujoco``: the scenario's vehicle,
+controller, RK4 at its dt, hydrodynamics from the plugin or the callback) and yields the State at
+every frame time; each frame then poses the scene model (``models/movingmass/scene.xml``) in that
+State and draws it from the tracking camera, with the hull's path traced behind it and a text
+overlay (time, tilt of the long axis, mass position). Frames stream into ffmpeg (the binary of
+imageio-ffmpeg; no system ffmpeg), into a temporary file beside the output that is renamed only
+when the video is complete, so an interrupted render leaves no broken video.
+
+Rendering needs an OpenGL backend; ``MUJOCO_GL=egl`` (Mesa, works on CPU-only machines) is the
+default set here if MUJOCO_GL is unset -- which only helps if mujoco was not imported yet: set
+MUJOCO_GL=egl in the environment when importing mujoco yourself. Without a working backend,
+:class:`RenderError` says so.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # must precede the first mujoco.Renderer
+
+import contextlib
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import mujoco
+import numpy as np
+
+from .scenario import Scenario, load_scenario
+from .tasks.model_io import VehicleIndex
+
+__all__ = ["RenderError", "RenderSettings", "scenario_states", "frames", "render_video",
+           "write_still", "render_defaults", "DEFAULT_SCENARIOS", "SCENARIO_DIR", "parse_size"]
+
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "renders" / "scenarios"
+# The README's default videos: stable descent (Theorem 5.1 holds) and unstable (gamma < bound).
+DEFAULT_SCENARIOS = ("stable_descent", "unstable_descent")
+_TRAIL_COLOUR = np.array([1.0, 0.85, 0.3, 1.0], dtype=np.float32)
+_TRAIL_POINTS = 400  # newest frames kept in the path (a few hundred line segments per frame)
+
+
+class RenderError(RuntimeError):
+    """Rendering is impossible here (no OpenGL backend) or its output cannot be written."""
+
+
+class RenderSettings:
+    """Video settings: seconds [s] (None: the scenario's t_final), width x height [px], fps."""
+
+    def __init__(self, seconds: float | None = None, width: int = 640, height: int = 360,
+                 fps: int = 25, camera: str = "follow"):
+        if seconds is not None and (not np.isfinite(seconds) or seconds <= 0):
+            raise ValueError(f"seconds must be a positive number, got {seconds!r}")
+        for name, value, low in (("width", width, 16), ("height", height, 16), ("fps", fps, 1)):
+            if int(value) != value or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        if width % 2 or height % 2:
+            raise ValueError(f"size must be even in both directions for H.264, got {width}x{height}")
+        self.seconds, self.width, self.height, self.fps, self.camera = (
+            seconds, int(width), int(height), int(fps), camera)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'WxH' -> (W, H); ValueError naming the bad value."""
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size must look like 640x360, got {text!r}") from None
+    return w, h
+
+
+def _frame_times(scenario: Scenario, settings: RenderSettings) -> np.ndarray:
+    """Frame times on the physics step grid (each within dt/2 of k / fps)."""
+    seconds = scenario.t_final if settings.seconds is None else settings.seconds
+    n = int(np.floor(seconds * settings.fps + 1e-9)) + 1
+    steps = np.round(np.arange(n) / settings.fps / scenario.dt).astype(int)
+    if np.any(np.diff(steps) <= 0):
+        raise ValueError(f"fps {settings.fps} is faster than the physics step dt = {scenario.dt} s")
+    return steps * scenario.dt
+
+
+def scenario_states(scenario: Scenario, times: np.ndarray, hydro: str | None = None, progress=None):
+    """The State at ``times`` (arrays (T, ...)) from MuJoCo with the scenario's controller."""
+    from ._plugin import default_backend
+    from .mujoco_sim import simulate_mujoco
+    hydro = default_backend() if hydro is None else hydro
+    return simulate_mujoco(scenario.vehicle, scenario.initial, times, scenario.controller.build(),
+                           dt=scenario.dt, hydro=hydro, on_warning="ignore", progress=progress)
+
+
+def _renderer(model: mujoco.MjModel, settings: RenderSettings) -> mujoco.Renderer:
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, settings.width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, settings.height)
+    # Mesa's CPU rasterizer (llvmpipe) pays per pixel: a 1024 shadow map and no multisampling
+    # draw a 640x360 frame in ~35 ms instead of ~120 ms (4096 map, 4 samples), same picture.
+    model.vis.quality.shadowsize = min(model.vis.quality.shadowsize, 1024)
+    model.vis.quality.offsamples = 0
+    try:
+        return mujoco.Renderer(model, settings.height, settings.width, max_geom=2000)
+    except Exception as exc:  # mujoco raises RuntimeError, FatalError, or errors of the GL loader
+        backend = os.environ.get("MUJOCO_GL", "")
+        raise RenderError(
+            f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend!r}): {exc}. Rendering "
+            f"needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a GPU) or "
+            f"MUJOCO_GL=osmesa, with the matching system library installed") from exc
+
+
+def _add_trail(scene: mujoco.MjvScene, points: np.ndarray) -> None:
+    """Append the path (consecutive points (N, 3) [m], world) as line segments to the scene."""
+    for a, b in zip(points[:-1], points[1:]):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
+                            np.zeros(9), _TRAIL_COLOUR)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 3.0, a, b)
+        scene.ngeom += 1
+
+
+def _font(size: int):
+    from PIL import ImageFont
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1 has one fixed-size bitmap font
+        return ImageFont.load_default()
+
+
+def _overlay(frame: np.ndarray, lines: Sequence[str]) -> np.ndarray:
+    """The frame with ``lines`` written in its top-left corner on a dark box."""
+    from PIL import Image, ImageDraw
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image, "RGBA")
+    font = _font(max(10, frame.shape[0] // 24))
+    text = "\n".join(lines)
+    box = draw.multiline_textbbox((8, 6), text, font=font)
+    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(0, 0, 0, 140))
+    draw.multiline_text((8, 6), text, font=font, fill=(255, 255, 255, 255))
+    return np.asarray(image)
+
+
+def frames(scenario: Scenario, settings: RenderSettings, hydro: str | None = None,
+           label: str | None = None, progress=None) -> Iterator[np.ndarray]:
+    """Frames (height, width, 3) uint8 of the scenario, one per 1/fps seconds.
+
+    The physics runs (with ``progress(fraction)`` if given) before the first frame is yielded.
+    """
+    from .mjcf import build_model
+    times = _frame_times(scenario, settings)
+    states = scenario_states(scenario, times, hydro, progress)
+    # Rendering only poses the scene (mj_kinematics): no hydrodynamics needed in this model.
+    model = build_model(scenario.vehicle, "none", scene=True)
+    data = mujoco.MjData(model)
+    index = VehicleIndex(model)
+    renderer = _renderer(model, settings)
+    try:
+        for k, t in enumerate(times):
+            s = type(states)(*(field[k] for field in states))
+            index.set_state(data, s)
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)  # the tracking camera follows the subtree CoM
+            mujoco.mj_camlight(model, data)
+            renderer.update_scene(data, camera=settings.camera)
+            _add_trail(renderer.scene, states.position[max(0, k - _TRAIL_POINTS):k + 1])
+            gamma = index.gravity_direction(data)
+            tilt = np.degrees(np.arccos(np.clip(gamma[2], -1.0, 1.0)))
+            r = s.mass_position
+            lines = [f"t = {t:5.2f} s   tilt = {tilt:5.1f} deg",
+                     f"mass r = ({r[0]:+.3f}, {r[1]:+.3f}, {r[2]:+.3f}) m"]
+            if label:
+                lines.insert(0, label)
+            yield _overlay(renderer.render(), lines)
+    finally:
+        renderer.close()
+
+
+@contextlib.contextmanager
+def _atomic_output(out: Path):
+    """A temporary path beside ``out`` that becomes ``out`` only if the block completes."""
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {out.parent}")
+    tmp = out.with_name(f".{out.stem}.partial-{os.getpid()}{out.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _ffmpeg() -> None:
+    import imageio_ffmpeg
+    import mediapy
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+def _side_by_side(*frame_iters) -> Iterator[np.ndarray]:
+    for group in zip(*frame_iters):
+        yield np.concatenate(group, axis=1)
+
+
+def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSettings | None = None,
+                 compare: Scenario | str | os.PathLike | None = None, hydro: str | None = None,
+                 show_progress: bool = True, crf: int = 28) -> Path:
+    """Render ``scenario`` (a Scenario or a JSON path) to ``out`` (.mp4 or .gif); returns the path.
+
+    compare: a second scenario drawn to the right of the first (each at settings' size, so the
+    video is twice as wide; both labelled with their names). crf: H.264 quality (lower: better).
+    """
+    import mediapy
+    from tqdm import tqdm
+    settings = settings or RenderSettings()
+    out = Path(out)
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"output must end in .mp4 or .gif, got {str(out)!r}")
+    runs = [scenario] + ([compare] if compare is not None else [])
+    runs = [load_scenario(s) if not isinstance(s, Scenario) else s for s in runs]
+    n_frames = min(len(_frame_times(s, settings)) for s in runs)
+    _ffmpeg()
+    bars = [tqdm(total=100, desc=f"physics {s.name}", unit="%", disable=not show_progress,
+                 bar_format="{l_bar}{bar}| {n:.0f}/{total} %") for s in runs]
+
+    def progress(bar):
+        return lambda f: (bar.update(100 * f - bar.n), None)[1]
+
+    label = (lambda s: s.name) if compare is not None else (lambda s: None)
+    streams = [frames(s, settings, hydro, label(s), progress(bar)) for s, bar in zip(runs, bars)]
+    width = settings.width * len(runs)
+    kwargs = {"codec": "gif"} if out.suffix.lower() == ".gif" else {"crf": crf}
+    with _atomic_output(out) as tmp:
+        with mediapy.VideoWriter(tmp, (settings.height, width), fps=settings.fps, **kwargs) as writer:
+            first = True
+            for frame in tqdm(_side_by_side(*streams), total=n_frames, desc="frames", unit="frame",
+                              disable=not show_progress):
+                if first:
+                    for bar in bars:
+                        bar.close()
+                    first = False
+                writer.add_image(frame)
+    return out
+
+
+def write_still(scenario: Scenario | str | os.PathLike, out, time: float,
+                settings: RenderSettings | None = None, hydro: str | None = None) -> Path:
+    """One PNG frame of ``scenario`` at ``time`` [s] (atomic write, like the videos)."""
+    import mediapy
+    settings = settings or RenderSettings()
+    scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    short = RenderSettings(time, settings.width, settings.height, settings.fps, settings.camera)
+    last = None
+    for last in frames(scenario, short, hydro):
+        pass
+    out = Path(out)
+    with _atomic_output(out) as tmp:
+        mediapy.write_image(tmp, last)
+    return out
+
+
+def render_defaults(out_dir="renders", seconds: float = 12.0, size=(640, 360), fps: int = 25,
+                    hydro: str | None = None, show_progress: bool = True) -> list[Path]:
+    """The README's default videos: renders/<name>.mp4 for each of DEFAULT_SCENARIOS.
+
+    Each scenario is renders/scenarios/<name>.json. About 1 minute in total on 2 cores with the
+    native plugin (see renders/README.md for the measured time).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    settings = RenderSettings(seconds, size[0], size[1], fps)
+    return [render_video(SCENARIO_DIR / f"{name}.json", out_dir / f"{name}.mp4", settings,
+                         hydro=hydro, show_progress=show_progress) for name in DEFAULT_SCENARIOS]
