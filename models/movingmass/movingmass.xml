@@ -25,7 +25,8 @@
         <geom type="ellipsoid" rgba="0.95 0.75 0.2 0.3" group="1" contype="1" conaffinity="1"
               condim="3" friction="0.5 0.005 0.0001"/>
         <default class="hull_marker">
-          <!-- Visual stripe along the body 3-axis (the nose is +e3): no mass, no contacts. -->
+          <!-- Visual stripe from the centre to 0.9 a3 along the body 3-axis (the nose is +e3),
+               seen through the translucent hull: no mass, no contacts. -->
           <geom type="capsule" size="0.004" rgba="0.1 0.1 0.1 1" group="2" contype="0"
                 conaffinity="0" mass="0"/>
         </default>
@@ -62,7 +63,7 @@
       <!-- Hull ellipsoid: semi-axes (0.15, 0.15, 0.75) m, centred on the body origin (= centre of
            buoyancy, hull_centre = 0). -->
       <geom name="hull" class="hull" size="0.15 0.15 0.75" pos="0 0 0"/>
-      <geom name="nose_marker" class="hull_marker" fromto="0 0.151 0.3 0 0.151 0.7"/>
+      <geom name="nose_marker" class="hull_marker" pos="0 0 0.3375" size="0.004 0.3375"/>
       <camera name="chase" pos="2.5 0 0" xyaxes="0 1 0 0 0 1" mode="track"/>
       <body name="mass" pos="0 0 0">
         <!-- Point mass mbar = 10 kg at the slider position r_mbar; inertia 1e-6 kg m^2 (see above). -->

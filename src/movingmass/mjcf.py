@@ -114,9 +114,11 @@ def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slide
     geom.pos = params.hull_centre
     geom.quat = [1.0, 0.0, 0.0, 0.0]
     marker = spec.geom("nose_marker")
-    if marker is not None:  # a thin stripe from the centre towards the nose (+e3)
-        c = params.hull_centre
-        marker.fromto = np.concatenate([c, c + [0.0, 0.0, 0.9 * params.semi_axes[2]]])
+    if marker is not None:  # a thin stripe from the centre to 0.9 a3 towards the nose (+e3)
+        half = 0.45 * params.semi_axes[2]
+        marker.pos = params.hull_centre + [0.0, 0.0, half]
+        marker.quat = [1.0, 0.0, 0.0, 0.0]
+        marker.size = [marker.size[0], half, 0.0]
     # Point mass.
     mass.pos = [0.0, 0.0, 0.0]
     mass.quat = [1.0, 0.0, 0.0, 0.0]
@@ -151,13 +153,22 @@ def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slide
             np.zeros((6, 6)), params.fluid_density, params.volume, params.hull_centre))
         geom.fluid_ellipsoid = 1.0
         geom.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]  # blunt, slender, angular drag, Kutta, Magnus
-    elif hydro == "plugin":
-        instance = f"{HULL}_hydro"
-        plugin = spec.add_plugin(name=instance, plugin_name=PLUGIN_NAME, active=True)
-        plugin.config = plugin_config(params)
-        hull.plugin.name = instance
-        hull.plugin.plugin_name = PLUGIN_NAME
-        hull.plugin.active = True
+
+
+def _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator) -> None:
+    spec.option.gravity = [0.0, 0.0, -params.gravity]
+    if hydro == "mujoco_fluid":
+        spec.option.density = params.fluid_density
+        spec.option.viscosity = 0.0
+        spec.option.wind = [0.0, 0.0, 0.0]
+    else:
+        spec.option.density = 0.0
+        spec.option.viscosity = 0.0
+    if timestep is not None:
+        spec.option.timestep = float(timestep)
+    if integrator is not None:
+        spec.option.integrator = _integrator(integrator)
+    _patch_vehicle(spec, params, hydro, slider_limits, ctrl_limit)
 
 
 def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, scene: bool = False,
@@ -173,25 +184,20 @@ def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, 
     if not isinstance(params, VehicleParams):
         raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
     _check_backend(hydro)
+    if hydro == "plugin":
+        _ensure_plugin()  # the spec resolves the plugin by name when it is added
     path = SCENE_XML if scene else MODEL_XML
     if not path.is_file():
         raise FileNotFoundError(f"model template not found: {path}")
     spec = mujoco.MjSpec.from_file(str(path))
-    spec.option.gravity = [0.0, 0.0, -params.gravity]
-    if hydro == "mujoco_fluid":
-        spec.option.density = params.fluid_density
-        spec.option.viscosity = 0.0
-        spec.option.wind = [0.0, 0.0, 0.0]
-    else:
-        spec.option.density = 0.0
-        spec.option.viscosity = 0.0
-    if timestep is not None:
-        if not np.isfinite(timestep) or timestep <= 0:
-            raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
-        spec.option.timestep = float(timestep)
-    if integrator is not None:
-        spec.option.integrator = _integrator(integrator)
-    _patch_vehicle(spec, params, hydro, slider_limits, ctrl_limit)
+    if timestep is not None and (not np.isfinite(timestep) or timestep <= 0):
+        raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
+    _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator)
+    if hydro == "plugin":
+        # MJCF text round trip (see _with_plugin); to_xml prints 6 significant digits, so every
+        # number is patched again.
+        spec = _with_plugin(spec, params)
+        _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator)
     key = spec.key("home")
     if key is not None:
         qpos, qvel, ctrl = _home(params)
@@ -200,6 +206,28 @@ def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, 
         key.qvel = np.concatenate([qvel, np.asarray(key.qvel)[qvel.size:]]) if len(key.qvel) > qvel.size else qvel
         key.ctrl = ctrl
     return spec
+
+
+def _with_plugin(spec: mujoco.MjSpec, params: VehicleParams) -> mujoco.MjSpec:
+    """The spec with the plugin instance on the hull, through MJCF text: MjSpec.add_plugin in
+    the Python bindings of MuJoCo 4.0.1 leaves the plugin unresolved ("unrecognized plugin")
+    while the XML parser resolves it."""
+    import re
+    from xml.sax.saxutils import quoteattr
+
+    xml = spec.to_xml()
+    instance = f"{HULL}_hydro"
+    config = "".join(f"<config key={quoteattr(k)} value={quoteattr(v)}/>"
+                     for k, v in plugin_config(params).items())
+    extension = (f'<extension><plugin plugin="{PLUGIN_NAME}"><instance name="{instance}">'
+                 f"{config}</instance></plugin></extension>")
+    head = re.search(r"<mujoco[^>]*>", xml)
+    body = re.search(rf'<body\s+name="{HULL}"[^>]*>', xml)
+    if head is None or body is None:
+        raise ValueError(f"cannot place the plugin: no <mujoco> or <body name={HULL!r}> in the model")
+    xml = (xml[:head.end()] + extension + xml[head.end():body.end()]
+           + f'<plugin instance="{instance}"/>' + xml[body.end():])
+    return mujoco.MjSpec.from_string(xml)
 
 
 INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -215,15 +243,14 @@ def _integrator(name: str):
 
 
 def _ensure_plugin() -> None:
-    """Load the C plugin library (issue 4) if it exists; a clear error otherwise."""
+    """Register the C plugin library (issue 4); a clear error if it cannot be used."""
     try:
-        from . import _plugin  # noqa: F401  (written by the plugin issue)
+        from . import _plugin
     except ImportError as exc:
-        raise RuntimeError(f"hydro='plugin' needs the movingmass C plugin (mjplugin/, "
-                           f"movingmass._plugin): {exc}") from None
-    load = getattr(_plugin, "load", None) or getattr(_plugin, "load_plugin", None)
-    if load is not None:
-        load()
+        raise RuntimeError(f"hydro='plugin' needs movingmass._plugin (mjplugin/): {exc}") from None
+    if not _plugin.load():
+        raise RuntimeError(f"hydro='plugin': the MuJoCo plugin {PLUGIN_NAME!r} is unavailable "
+                           f"({_plugin.REASON}); use hydro='callback'")
 
 
 def hydro_backend(spec_or_model) -> str:
@@ -245,8 +272,6 @@ def build_model(params: VehicleParams | None = None, hydro: str = "callback", **
     """Compiled MjModel of :func:`build_spec` (same arguments), checked with :func:`check_model`."""
     params = VehicleParams() if params is None else params
     spec = build_spec(params, hydro, **kwargs)
-    if hydro == "plugin":
-        _ensure_plugin()
     model = spec.compile()
     check_model(model, params, hydro=hydro, slider_limits=kwargs.get("slider_limits", True))
     return model

@@ -1,0 +1,113 @@
+"""Cross-validation: the MuJoCo model (callback hydrodynamics) against the reference of (2).
+
+The reference is DOP853 at rtol = atol = 1e-12 on the Case 1 equations (movingmass.integrate);
+MuJoCo integrates its own (qpos, qvel) equations with the hydrodynamics of movingmass.callback.
+Both are run once per module (fixtures) and shared by the tests.
+
+Horizons: the Section 5 case runs the issue's full 20 s; the other cases 10 s (their errors grow
+like the Section 5 case's, ~linearly in t; the 20 s numbers of every case are in
+docs/validation.md, from ``movingmass validate``). Order measurements use 2 s: the order is a
+property of the step, visible as soon as the error is far above the reference's (~1e-12).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from movingmass import validation
+from movingmass.mujoco_sim import simulate_mujoco
+
+from mujoco_helpers import rotation_angle
+
+# The issue's bar for RK4 at dt = 1 ms over 20 s (a prototype of this design reached ~1e-10 m);
+# RK4's own truncation error here is ~1e-9 m for the mass (its fast 12 rad/s oscillation) and
+# ~1e-10 for the hull, so 1e-8 is the bar with a 10x margin, not a loosened tolerance.
+BAR = 1e-8
+
+
+def _errors(ref, mj):
+    return {"position": np.linalg.norm(ref.position - mj.position, axis=-1).max(),
+            "orientation": rotation_angle(ref.quaternion, mj.quaternion).max(),
+            "mass_position": np.linalg.norm(ref.mass_position - mj.mass_position, axis=-1).max()}
+
+
+CASES = {c.name: c for c in validation.cases()}
+
+
+def _short(name, t_final):
+    return dataclasses.replace(CASES[name], t_final=t_final)
+
+
+@pytest.fixture(scope="module")
+def section5():
+    case = CASES["section5"]
+    assert case.t_final == 20.0
+    ref = validation.run_reference(case)
+    return case, ref, validation.run_case(case, dt=1e-3), validation.run_case(case, dt=5e-4)
+
+
+@pytest.fixture(scope="module", params=["hull_cg", "off_centre", "time_varying_u"])
+def other_case(request):
+    case = _short(request.param, 10.0)
+    return case, validation.run_reference(case), validation.run_case(case, dt=1e-3)
+
+
+def test_section5_example_matches_reference_within_1e8(section5):
+    case, ref, mj, _ = section5
+    # The perturbation is real: the hull rocks and the mass moves (not a trivial equilibrium).
+    assert np.ptp(ref.mass_position[:, 0]) > 5e-3
+    assert rotation_angle(ref.quaternion[:1], ref.quaternion).max() > 0.05
+    errs = _errors(ref, mj)
+    assert all(e < BAR for e in errs.values()), errs
+
+
+def test_rk4_error_falls_16x_when_dt_halves(section5):
+    _, ref, mj, mj_half = section5
+    e1, e2 = _errors(ref, mj), _errors(ref, mj_half)
+    for key in ("position", "mass_position"):
+        ratio = e1[key] / e2[key]
+        # 2^4 = 16 for a 4th-order method; the O(dt^5) term and the reference's own error
+        # (~1e-12, i.e. <= 30% of e2 for the position) move it by well under 25%.
+        assert 12.0 < ratio < 20.0, (key, ratio, e1[key], e2[key])
+
+
+def test_other_cases_match_reference(other_case):
+    case, ref, mj = other_case
+    errs = _errors(ref, mj)
+    assert all(e < BAR for e in errs.values()), (case.name, errs)
+
+
+def test_off_centre_case_really_couples_theta12():
+    params = CASES["off_centre"].params
+    # Theta_12 ~ Theta_22 * |c| ~ 64 kg * 0.05 m: a coupling of a few kg m, not round-off.
+    assert np.abs(params.theta[:3, 3:]).max() > 1.0
+    assert np.any(params.hull_centre != 0)
+    assert np.any(CASES["hull_cg"].params.hull_cg != 0)
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "implicitfast"])
+def test_first_order_integrators_converge_at_order_one(integrator):
+    # Euler is semi-implicit (first order). implicitfast linearises only MuJoCo's own velocity
+    # forces (none here: no damping, force actuators); our hydro forces enter explicitly, so it is
+    # also first order and, measured, gives the same numbers as Euler.
+    case = _short("section5", 2.0)
+    ref = validation.run_reference(case)
+    errs = [_errors(ref, validation.run_case(case, dt=dt, integrator=integrator))["mass_position"]
+            for dt in (2e-3, 1e-3, 5e-4)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    # A first-order method's ratio is 2 (1 + O(dt)); measured 2.00-2.03 at these steps.
+    assert np.all(np.abs(orders - 1.0) < 0.1), (integrator, errs, orders)
+
+
+def test_zero_order_hold_is_first_order_and_stage_control_is_not():
+    # The controller u = -K r evaluated once per step (a digital controller) is a different,
+    # first-order approximation; evaluating it at every RK4 stage keeps RK4's order. This is why
+    # simulate_mujoco defaults to control_mode="stage".
+    case = _short("section5", 2.0)
+    ref = validation.run_reference(case)
+    hold = [_errors(ref, simulate_mujoco(case.params, case.initial, case.times, case.control, dt=dt,
+                                         control_mode="hold"))["mass_position"] for dt in (1e-3, 5e-4)]
+    stage = _errors(ref, validation.run_case(case, dt=1e-3))["mass_position"]
+    assert 1.7 < hold[0] / hold[1] < 2.3, hold
+    assert stage < 1e-3 * hold[0], (stage, hold)
