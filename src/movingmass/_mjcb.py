@@ -16,7 +16,9 @@ from typing import Callable
 
 import mujoco
 
-__all__ = ["GlobalCallback", "ModelCache"]
+__all__ = ["GlobalCallback", "ModelCache", "compiling"]
+
+_SLOTS: list = []
 
 Dispatch = Callable[[object, mujoco.MjModel, mujoco.MjData], None]
 
@@ -42,6 +44,7 @@ class GlobalCallback:
             dispatch_(self._previous, m, d)
 
         self._callback = _callback
+        _SLOTS.append(self)
 
     @property
     def installed(self) -> bool:
@@ -85,6 +88,26 @@ class GlobalCallback:
             yield self
         finally:
             self.uninstall()
+
+
+@contextlib.contextmanager
+def compiling():
+    """Take our dispatchers out of MuJoCo's slots while a model compiles.
+
+    MuJoCo's compiler runs mj_forward on an internal mjData (mj_setConst); the Python bindings
+    cannot hand that model/data to a Python callback and fail the compile with "Python exception
+    raised". Any compile (MjModel.from_xml_*, MjSpec.compile) must therefore happen while no
+    Python mjcb_passive / mjcb_control is installed: this context restores the previous
+    callbacks (usually None) for its duration and puts ours back afterwards.
+    """
+    suspended = [slot for slot in _SLOTS if slot.active]
+    for slot in suspended:
+        slot._set(slot._previous)
+    try:
+        yield
+    finally:
+        for slot in suspended:
+            slot._set(slot._callback)
 
 
 class ModelCache:

@@ -17,6 +17,12 @@ numbers: Theta (36, row-major, about the body origin in body axes, (Omega, v) or
 Models without such numerics are left untouched; several vehicles per model are fine. The
 callback is process-global: use ``with movingmass.callback.installed(): ...`` (nests; restores
 whatever callback was there before, which keeps being called for every model).
+
+Caveat of MuJoCo's Python bindings (4.0.1): while any Python mjcb_passive is installed, compiling
+a model (MjModel.from_xml_*, MjSpec.compile) fails with "Python exception raised" (the compiler's
+internal mj_forward reaches the Python callback with a model the bindings cannot wrap). Compile
+before installing, or through movingmass.mjcf (build_model, load_model, compile_spec), which
+suspends our callbacks while compiling.
 """
 
 from __future__ import annotations

@@ -26,13 +26,14 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from ._mjcb import compiling
 from .callback import NUMERIC_PREFIX, pack_numeric, unpack_numeric
 from .control import equilibrium
 from .params import VehicleParams
 
 __all__ = ["MODEL_DIR", "MODEL_XML", "SCENE_XML", "HYDRO_BACKENDS", "EPS_INERTIA", "PLUGIN_NAME",
            "SLIDER_JOINTS", "ACTUATORS", "build_spec", "build_model", "build_multi_spec",
-           "check_model", "load_model", "slider_ranges", "plugin_config", "hydro_backend"]
+           "check_model", "load_model", "compile_spec", "slider_ranges", "plugin_config", "hydro_backend"]
 
 MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "movingmass"
 MODEL_XML = MODEL_DIR / "movingmass.xml"
@@ -257,7 +258,7 @@ def hydro_backend(spec_or_model) -> str:
     """Which hydro backend a model/spec was built with (from its numerics, plugins, option)."""
     m = spec_or_model
     if isinstance(m, mujoco.MjSpec):
-        m = m.compile()
+        m = compile_spec(m)
     names = [m.numeric(i).name for i in range(m.nnumeric)]
     ours = [n for n in names if n.startswith(NUMERIC_PREFIX)]
     if m.nplugin:
@@ -268,11 +269,17 @@ def hydro_backend(spec_or_model) -> str:
     return "none"
 
 
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """spec.compile() with movingmass's Python callbacks suspended (see _mjcb.compiling)."""
+    with compiling():
+        return spec.compile()
+
+
 def build_model(params: VehicleParams | None = None, hydro: str = "callback", **kwargs) -> mujoco.MjModel:
     """Compiled MjModel of :func:`build_spec` (same arguments), checked with :func:`check_model`."""
     params = VehicleParams() if params is None else params
     spec = build_spec(params, hydro, **kwargs)
-    model = spec.compile()
+    model = compile_spec(spec)
     check_model(model, params, hydro=hydro, slider_limits=kwargs.get("slider_limits", True))
     return model
 
@@ -438,6 +445,7 @@ def load_model(path=MODEL_XML, params: VehicleParams | None = None, hydro: str |
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"model file not found: {path}")
-    model = mujoco.MjModel.from_xml_path(str(path))
+    with compiling():
+        model = mujoco.MjModel.from_xml_path(str(path))
     check_model(model, params, hydro=hydro)
     return model
