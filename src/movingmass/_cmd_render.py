@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -22,7 +23,18 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .render import RenderError, RenderSettings, parse_size, render_video
+    try:
+        from .render import RenderError, RenderSettings, parse_size, render_video
+    except RuntimeError as exc:  # MUJOCO_GL names no backend: render refuses at import
+        print(f"movingmass render: error: {exc}", file=sys.stderr)
+        return 2
+    except (ImportError, AttributeError, OSError) as exc:
+        # mujoco loads the backend's GL library when first imported (e.g. osmesa not installed).
+        print(f"movingmass render: error: importing mujoco with MUJOCO_GL="
+              f"{os.environ.get('MUJOCO_GL')!r} failed ({type(exc).__name__}: {exc}). Rendering "
+              f"needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a GPU) or "
+              f"MUJOCO_GL=osmesa, with the matching system library installed", file=sys.stderr)
+        return 2
     width, height = parse_size(args.size)
     settings = RenderSettings(args.seconds, width, height, args.fps, args.camera)
     try:

@@ -17,8 +17,20 @@ MUJOCO_GL=egl in the environment when importing mujoco yourself. Without a worki
 from __future__ import annotations
 
 import os
+import sys
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # must precede the first mujoco.Renderer
+
+class RenderError(RuntimeError):
+    """Rendering is impossible here (no OpenGL backend) or its output cannot be written."""
+
+
+_GL_BACKENDS = ("egl", "osmesa", "glfw", "cgl", "wgl")
+_BACKEND_HELP = ("Rendering needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a "
+                 "GPU) or MUJOCO_GL=osmesa, with the matching system library installed")
+# mujoco reads MUJOCO_GL when it is first imported; egl is the default for offscreen work.
+if os.environ.setdefault("MUJOCO_GL", "egl").lower() not in _GL_BACKENDS and "mujoco" not in sys.modules:
+    raise RenderError(f"MUJOCO_GL={os.environ['MUJOCO_GL']!r} is not an OpenGL backend MuJoCo "
+                      f"knows ({', '.join(_GL_BACKENDS)}). {_BACKEND_HELP}")
 
 import contextlib
 from pathlib import Path
@@ -38,10 +50,6 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "renders" / "scenarios"
 DEFAULT_SCENARIOS = ("stable_descent", "unstable_descent")
 _TRAIL_COLOUR = np.array([1.0, 0.85, 0.3, 1.0], dtype=np.float32)
 _TRAIL_POINTS = 400  # newest frames kept in the path (a few hundred line segments per frame)
-
-
-class RenderError(RuntimeError):
-    """Rendering is impossible here (no OpenGL backend) or its output cannot be written."""
 
 
 class RenderSettings:
@@ -99,10 +107,8 @@ def _renderer(model: mujoco.MjModel, settings: RenderSettings) -> mujoco.Rendere
         return mujoco.Renderer(model, settings.height, settings.width, max_geom=2000)
     except Exception as exc:  # mujoco raises RuntimeError, FatalError, or errors of the GL loader
         backend = os.environ.get("MUJOCO_GL", "")
-        raise RenderError(
-            f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend!r}): {exc}. Rendering "
-            f"needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a GPU) or "
-            f"MUJOCO_GL=osmesa, with the matching system library installed") from exc
+        raise RenderError(f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend!r}): "
+                          f"{exc}. {_BACKEND_HELP}") from exc
 
 
 def _add_trail(scene: mujoco.MjvScene, points: np.ndarray) -> None:
@@ -142,17 +148,18 @@ def frames(scenario: Scenario, settings: RenderSettings, hydro: str | None = Non
            label: str | None = None, progress=None) -> Iterator[np.ndarray]:
     """Frames (height, width, 3) uint8 of the scenario, one per 1/fps seconds.
 
-    The physics runs (with ``progress(fraction)`` if given) before the first frame is yielded.
+    The physics runs (with ``progress(fraction)`` if given) when the first frame is requested.
     """
     from .mjcf import build_model
     times = _frame_times(scenario, settings)
-    states = scenario_states(scenario, times, hydro, progress)
     # Rendering only poses the scene (mj_kinematics): no hydrodynamics needed in this model.
+    # The GL context comes first, so a machine without GL fails before the physics runs.
     model = build_model(scenario.vehicle, "none", scene=True)
     data = mujoco.MjData(model)
     index = VehicleIndex(model)
     renderer = _renderer(model, settings)
     try:
+        states = scenario_states(scenario, times, hydro, progress)
         for k, t in enumerate(times):
             s = type(states)(*(field[k] for field in states))
             index.set_state(data, s)

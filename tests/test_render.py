@@ -1,0 +1,111 @@
+"""Offscreen rendering: frames, the encoded video, atomic output, a clear error without GL.
+
+Tiny frames (64x48) and a few of them (0.4 s at 10 fps): what is tested is the pipeline, not
+the picture; tests/conftest.py sets MUJOCO_GL=egl before mujoco is imported.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+
+from movingmass import render
+
+ROOT = Path(__file__).resolve().parents[1]
+STABLE = render.SCENARIO_DIR / "stable_descent.json"
+UNSTABLE = render.SCENARIO_DIR / "unstable_descent.json"
+TINY = render.RenderSettings(seconds=0.4, width=64, height=48, fps=10)
+
+
+def _decode(path: Path) -> np.ndarray:
+    """All frames of a video (T, H, W, 3) uint8, decoded by imageio-ffmpeg's ffmpeg."""
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    w, h = meta["size"]
+    return np.stack([np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in reader])
+
+
+@pytest.fixture(scope="module")
+def tiny_frames():
+    return list(render.frames(render.load_scenario(UNSTABLE), TINY))
+
+
+def test_frames_shape_dtype_and_content(tiny_frames):
+    assert len(tiny_frames) == 5  # t = 0, 0.1, ..., 0.4 s
+    for f in tiny_frames:
+        assert f.shape == (48, 64, 3) and f.dtype == np.uint8
+        assert f.std() > 1.0  # not a blank image
+    # The overlay's clock changes and the vehicle moves: consecutive frames differ.
+    assert all(np.any(a != b) for a, b in zip(tiny_frames[:-1], tiny_frames[1:]))
+
+
+def test_video_decodes_with_the_right_frames(tmp_path):
+    out = render.render_video(STABLE, tmp_path / "v.mp4", TINY, show_progress=False)
+    video = _decode(out)
+    assert video.shape == (5, 48, 64, 3)
+    assert video.std() > 1.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]  # no temporary left
+
+
+def test_compare_is_side_by_side(tmp_path):
+    out = render.render_video(STABLE, tmp_path / "c.mp4", TINY, compare=UNSTABLE, show_progress=False)
+    video = _decode(out)
+    assert video.shape[1:] == (48, 128, 3)
+    # The two halves show different runs (their labels and attitudes differ).
+    assert np.any(video[-1, :, :64] != video[-1, :, 64:])
+
+
+def test_interrupted_render_leaves_no_file(tmp_path, monkeypatch):
+    real = render.frames
+
+    def broken(*args, **kwargs):
+        gen = real(*args, **kwargs)
+        yield next(gen)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(render, "frames", broken)
+    with pytest.raises(KeyboardInterrupt):
+        render.render_video(STABLE, tmp_path / "x.mp4", TINY, show_progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"width": 63}, "even"), ({"fps": 0}, "fps"), ({"seconds": -1.0}, "seconds"),
+])
+def test_bad_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        render.RenderSettings(**kwargs)
+
+
+def test_bad_output_and_size(tmp_path):
+    with pytest.raises(ValueError, match=r"\.mp4 or \.gif"):
+        render.render_video(STABLE, tmp_path / "v.avi", TINY, show_progress=False)
+    with pytest.raises(FileNotFoundError, match="output folder"):
+        render.render_video(STABLE, tmp_path / "nope" / "v.mp4", TINY, show_progress=False)
+    with pytest.raises(ValueError, match="--size"):
+        render.parse_size("640by360")
+    assert render.parse_size("320x180") == (320, 180)
+
+
+@pytest.mark.parametrize("backend", ["no-such-backend", "glfw"])
+def test_clear_error_without_gl_backend(tmp_path, backend):
+    """No usable GL: a backend name MuJoCo does not know, or glfw with no display (DISPLAY
+    removed): exit status 2 and a message saying why, no traceback, no file."""
+    env = dict(os.environ, MUJOCO_GL=backend, PYTHONPATH=str(ROOT / "src"))
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    out = tmp_path / "v.mp4"
+    proc = subprocess.run(
+        [sys.executable, "-m", "movingmass.cli", "render", str(STABLE), "-o", str(out),
+         "--seconds", "0.1", "--size", "32x32", "--fps", "10"],
+        env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "OpenGL backend" in proc.stderr and "MUJOCO_GL" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == []
