@@ -495,3 +495,23 @@ def test_nested_body_is_refused():
     xml = model_xml([vehicle(P)], wrap=lambda b: f'<body name="carrier" pos="0 0 1">{b}</body>')
     with pytest.raises(ValueError, match="free joint can only be used on top level"):  # MuJoCo's
         compile_xml(xml)
+
+
+# ----- the project's cross-validation cases, through the project's model builder -------------
+
+def test_plugin_matches_callback_on_the_cross_validation_cases():
+    """movingmass.mjcf.build_model(hydro="plugin") against hydro="callback" on every case of
+    movingmass.validation, 1 s of RK4 at 1 ms under each case's control (the first 1000 steps
+    of the 20 s validation runs, enough to exercise every term: the attitude, rate and mass
+    perturbations all act from t = 0). Both backends do the same arithmetic in different
+    orders: per-step round-off ~1e-15 of O(1) states, accumulated over 1000 steps of a
+    non-chaotic flow, stays below 1e-12 (bound)."""
+    validation = pytest.importorskip("movingmass.validation")
+    import dataclasses
+
+    for case in validation.cases():
+        short = dataclasses.replace(case, t_final=1.0)
+        plug = validation.run_case(short, hydro="plugin")
+        call = validation.run_case(short, hydro="callback")
+        errors = validation.max_errors(call, plug)
+        assert max(errors.values()) <= 1e-12, (case.name, errors)
