@@ -10,8 +10,9 @@ each stepped with RK4 and with implicitfast. Two loops:
                  the callback cannot run there (a Python callback needs the interpreter)
   Python loop -- `for _ in range(n): mujoco.mj_step(m, d)`, which adds the bindings' call
                  overhead to every step (how most scripts step)
-Every timing is the best of --repeat runs of --nstep steps from the same state (the minimum is
-the least noisy estimate of the cost on a shared machine); ratios are to "bare" in the same run.
+Every timing is the best of --repeat rounds of --nstep steps from the same state (the minimum is
+the least noisy estimate of the cost on a shared machine); each round times every model once, in
+turn, so that load changes hit all alike; ratios are to "bare" in the same run.
 Batch: mujoco.batch.Batch(plugin model, nsim) stepped --batch-nstep steps per call, for each
 thread count, in steps per second.
 
@@ -61,52 +62,60 @@ def initial_state(m: mujoco.MjModel) -> np.ndarray:
     return out
 
 
-def time_python_loop(m, state, nstep, repeat) -> float:
-    """Best seconds per step of a Python loop over mj_step."""
+def python_loop(m, state, nstep):
+    """A timer: seconds for nstep steps of a Python loop over mj_step from state."""
     d = mujoco.MjData(m)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    best = np.inf
-    for _ in range(repeat):
+
+    def run():
         mujoco.mj_setState(m, d, state, spec)
         t0 = time.perf_counter()
         for _ in range(nstep):
             mujoco.mj_step(m, d)
-        best = min(best, time.perf_counter() - t0)
-    return best / nstep
+        return time.perf_counter() - t0
+
+    return run
 
 
-def time_c_loop(m, state, nstep, repeat) -> float:
-    """Best seconds per step of mujoco.rollout on the calling thread (one trajectory)."""
-    from mujoco import rollout
-
+def c_loop(m, state, nstep, pool):
+    """A timer: seconds for nstep steps of mujoco.rollout on the calling thread (pool: a
+    Rollout(nthread=0))."""
     d = mujoco.MjData(m)
     out = np.zeros((1, nstep, state.size))
-    best = np.inf
-    with rollout.Rollout(nthread=0) as r:
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            r.rollout(m, d, state[None], nstep=nstep, state=out)
-            best = min(best, time.perf_counter() - t0)
-    return best / nstep
+
+    def run():
+        t0 = time.perf_counter()
+        pool.rollout(m, d, state[None], nstep=nstep, state=out)
+        return time.perf_counter() - t0
+
+    return run
 
 
-def batch_throughput(m, state, nsim, nstep, threads, repeat) -> dict:
-    """Steps per second of mujoco.batch.Batch on the plugin model, per thread count."""
+def batch_loop(m, state, nsim, nstep, nthread):
+    """A timer: seconds for nstep steps of mujoco.batch.Batch(m, nsim, nthread)."""
     from mujoco import batch
 
     d = mujoco.MjData(m)
     mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    out = {}
-    for nthread in threads:
-        b = batch.Batch(m, nsim=nsim, nthread=nthread)
-        best = np.inf
-        for _ in range(repeat):
-            b.qpos[:], b.qvel[:], b.time[:] = d.qpos, d.qvel, d.time
-            t0 = time.perf_counter()
-            b.step(nstep=nstep)
-            best = min(best, time.perf_counter() - t0)
-        out[nthread] = nsim * nstep / best
-    return out
+    b = batch.Batch(m, nsim=nsim, nthread=nthread)
+
+    def run():
+        b.qpos[:], b.qvel[:], b.time[:] = d.qpos, d.qvel, d.time
+        t0 = time.perf_counter()
+        b.step(nstep=nstep)
+        return time.perf_counter() - t0
+
+    return run
+
+
+def best_times(timers: dict, repeat: int, desc: str) -> dict:
+    """Best time of each timer over `repeat` rounds; each round runs every timer once, in turn,
+    so that a change of the machine's load during the run hits all of them alike."""
+    best = {k: np.inf for k in timers}
+    for _ in tqdm(range(repeat), desc=desc, unit="round"):
+        for k, run in timers.items():
+            best[k] = min(best[k], run())
+    return best
 
 
 def main(argv=None) -> int:
@@ -129,25 +138,32 @@ def main(argv=None) -> int:
     cpus = os.cpu_count() or 1
     threads = args.threads or sorted({1, *[2 ** k for k in range(1, 8) if 2 ** k <= cpus], cpus})
     params = VehicleParams()
+    from mujoco import rollout
+
+    pool = rollout.Rollout(nthread=0)
+    timers, callback_timers = {}, {}
+    for integrator in INTEGRATORS:
+        for backend in BACKENDS:
+            m = build(params, backend, integrator)
+            s = initial_state(m)
+            if backend == "callback":  # a Python callback cannot run inside the C loop
+                callback_timers[(integrator, backend, "python")] = python_loop(m, s, args.nstep)
+            else:
+                timers[(integrator, backend, "c")] = c_loop(m, s, args.nstep, pool)
+                timers[(integrator, backend, "python")] = python_loop(m, s, args.nstep)
+    best = best_times(timers, args.repeat, "per-step cost, MuJoCo loops")
+    with callback.installed():
+        best.update(best_times(callback_timers, args.repeat, "per-step cost, callback"))
+    pool.close()
     per_step = {}
-    jobs = [(i, b) for i in INTEGRATORS for b in BACKENDS]
-    for integrator, backend in tqdm(jobs, desc="per-step cost", unit="model"):
-        m = build(params, backend, integrator)
-        s = initial_state(m)
-        entry = {}
-        if backend == "callback":
-            with callback.installed():
-                entry["python"] = time_python_loop(m, s, args.nstep, args.repeat)
-        else:
-            entry["c"] = time_c_loop(m, s, args.nstep, args.repeat)
-            entry["python"] = time_python_loop(m, s, args.nstep, args.repeat)
-        per_step[(integrator, backend)] = entry
-    mplug = build(params, "plugin", "RK4")
-    mbare = build(params, "bare", "RK4")
-    thr_plugin = batch_throughput(mplug, initial_state(mplug), args.nsim, args.batch_nstep,
-                                  threads, max(1, args.repeat // 2))
-    thr_bare = batch_throughput(mbare, initial_state(mbare), args.nsim, args.batch_nstep,
-                                threads, max(1, args.repeat // 2))
+    for (integrator, backend, loop), t in best.items():
+        per_step.setdefault((integrator, backend), {})[loop] = t / args.nstep
+    bmodels = {name: build(params, name, "RK4") for name in ("plugin", "bare")}
+    btimers = {(name, k): batch_loop(bm, initial_state(bm), args.nsim, args.batch_nstep, k)
+               for name, bm in bmodels.items() for k in threads}
+    bbest = best_times(btimers, max(1, args.repeat // 2), "batch throughput")
+    thr_plugin = {k: args.nsim * args.batch_nstep / bbest[("plugin", k)] for k in threads}
+    thr_bare = {k: args.nsim * args.batch_nstep / bbest[("bare", k)] for k in threads}
 
     print(f"\nper-step cost (best of {args.repeat} x {args.nstep} steps), ratio to bare MuJoCo "
           f"in the same loop\n")
