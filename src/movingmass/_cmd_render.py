@@ -25,11 +25,9 @@ def register(sub) -> None:
 def run(args) -> int:
     try:
         from .render import RenderError, RenderSettings, parse_size, render_video
-    except RuntimeError as exc:  # MUJOCO_GL names no backend: render refuses at import
-        print(f"movingmass render: error: {exc}", file=sys.stderr)
-        return 2
-    except (ImportError, AttributeError, OSError) as exc:
-        # mujoco loads the backend's GL library when first imported (e.g. osmesa not installed).
+    except (RuntimeError, ImportError, AttributeError, OSError) as exc:
+        # mujoco loads the GL backend named by MUJOCO_GL when first imported and fails there if
+        # the name is unknown or its library is missing (e.g. osmesa not installed).
         print(f"movingmass render: error: importing mujoco with MUJOCO_GL="
               f"{os.environ.get('MUJOCO_GL')!r} failed ({type(exc).__name__}: {exc}). Rendering "
               f"needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a GPU) or "

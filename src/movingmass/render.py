@@ -24,13 +24,11 @@ class RenderError(RuntimeError):
     """Rendering is impossible here (no OpenGL backend) or its output cannot be written."""
 
 
-_GL_BACKENDS = ("egl", "osmesa", "glfw", "cgl", "wgl")
-_BACKEND_HELP = ("Rendering needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a "
-                 "GPU) or MUJOCO_GL=osmesa, with the matching system library installed")
+BACKEND_HELP = ("Rendering needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL works without a "
+                "GPU) or MUJOCO_GL=osmesa, with the matching system library installed")
 # mujoco reads MUJOCO_GL when it is first imported; egl is the default for offscreen work.
-if os.environ.setdefault("MUJOCO_GL", "egl").lower() not in _GL_BACKENDS and "mujoco" not in sys.modules:
-    raise RenderError(f"MUJOCO_GL={os.environ['MUJOCO_GL']!r} is not an OpenGL backend MuJoCo "
-                      f"knows ({', '.join(_GL_BACKENDS)}). {_BACKEND_HELP}")
+_GL_FROM_USER = "MUJOCO_GL" in os.environ
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import contextlib
 from pathlib import Path
@@ -96,7 +94,20 @@ def scenario_states(scenario: Scenario, times: np.ndarray, hydro: str | None = N
                            dt=scenario.dt, hydro=hydro, on_warning="ignore", progress=progress)
 
 
+def _use_egl_if_mujoco_came_first() -> None:
+    """If mujoco was imported before MUJOCO_GL was set (so it chose GLFW, which needs a
+    display), switch its offscreen context class to EGL, the backend this module defaults to."""
+    from mujoco.rendering.classic import gl_context
+    if not _GL_FROM_USER and os.environ.get("MUJOCO_GL") == "egl" and getattr(gl_context, "_MUJOCO_GL", None) == "":
+        try:
+            from mujoco.egl import GLContext
+        except (ImportError, AttributeError, OSError):
+            return  # no EGL either: the Renderer below reports the failure
+        gl_context.GLContext = GLContext
+
+
 def _renderer(model: mujoco.MjModel, settings: RenderSettings) -> mujoco.Renderer:
+    _use_egl_if_mujoco_came_first()
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, settings.width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, settings.height)
     # Mesa's CPU rasterizer (llvmpipe) pays per pixel: a 1024 shadow map and no multisampling
@@ -108,7 +119,7 @@ def _renderer(model: mujoco.MjModel, settings: RenderSettings) -> mujoco.Rendere
     except Exception as exc:  # mujoco raises RuntimeError, FatalError, or errors of the GL loader
         backend = os.environ.get("MUJOCO_GL", "")
         raise RenderError(f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend!r}): "
-                          f"{exc}. {_BACKEND_HELP}") from exc
+                          f"{exc}. {BACKEND_HELP}") from exc
 
 
 def _add_trail(scene: mujoco.MjvScene, points: np.ndarray) -> None:
