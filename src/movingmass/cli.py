@@ -13,7 +13,10 @@ import sys
 # One entry per subcommand module (each must exist: the parser imports them all).
 COMMAND_MODULES = [
     "movingmass._cmd_simulate",
+    "movingmass._cmd_example",
     "movingmass._cmd_render",
+    "movingmass._cmd_stability",
+    "movingmass._cmd_validate",
 ]
 
 

@@ -1,0 +1,226 @@
+"""The (gamma, k) stability map: closed forms, certificate, spectrum and nonlinear runs per point.
+
+Axes are dimensionless: gamma / gamma_crit (gamma_crit = (m1 - m3) v^2 / (mbar g), Theorem 5.1)
+and k / k3 with k1 = k2 = k (k3 = mbar g / gamma). In these variables Theorem 5.1 reads
+k/k3 > g/(g - 1) (g = gamma / gamma_crit) and the sharp energy-Casimir condition
+k/k3 > g/(g - rho) with rho = (m3 + mbar) / (m1 + mbar).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ._stability_sim import detectable_growth, simulate_tilts
+from .params import VehicleParams
+from .stability import energy_casimir, setting, spectrum, theorem51_closed_form
+
+__all__ = ["MapSpec", "MapResult", "compute_map", "write_csv", "write_png", "CSV_COLUMNS"]
+
+CSV_COLUMNS = (
+    "gamma_m", "k12_N_per_m", "k3_N_per_m", "speed_m_per_s", "gamma_over_crit", "k_over_k3",
+    "theorem_stable", "sharp_stable", "certificate_paper", "certificate_level_set",
+    "certificate_leaf", "spectral_stable", "max_real_eig", "spectral_margin", "sigma_T",
+    "nonlinear", "max_tilt_rad", "tilt_growth", "max_mass_radius", "energy_drift",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class MapSpec:
+    """Grid: n_gamma values of gamma/gamma_crit in [gamma_lo, gamma_hi] (linear), n_k values of
+    k/k3 in [k_lo, k_hi] (geometric); nonlinear runs over ``horizon`` [s] if simulate."""
+
+    n_gamma: int = 24
+    n_k: int = 24
+    gamma_lo: float = 0.3
+    gamma_hi: float = 3.0
+    k_lo: float = 0.5
+    k_hi: float = 8.0
+    simulate: bool = True
+    horizon: float = 200.0
+    tilt0: float = 0.005
+    tilt_limit: float = float(np.pi / 2)
+    growth_factor: float = 2.0
+
+    def validate(self) -> None:
+        for name in ("n_gamma", "n_k"):
+            v = getattr(self, name)
+            if int(v) != v or v < 2 or v > 400:
+                raise ValueError(f"{name} must be an integer in [2, 400], got {v!r}")
+        for name in ("gamma_lo", "gamma_hi", "k_lo", "k_hi", "horizon", "tilt0", "tilt_limit"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        if self.gamma_hi <= self.gamma_lo:
+            raise ValueError(f"gamma range must increase, got [{self.gamma_lo}, {self.gamma_hi}]")
+        if self.k_hi <= self.k_lo:
+            raise ValueError(f"k range must increase, got [{self.k_lo}, {self.k_hi}]")
+        if not self.tilt0 < self.tilt_limit <= np.pi:
+            raise ValueError(f"need tilt0 < tilt_limit <= pi, got {self.tilt0}, {self.tilt_limit}")
+        if not np.isfinite(self.growth_factor) or self.growth_factor <= 1:
+            raise ValueError(f"growth_factor must exceed 1, got {self.growth_factor!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class MapResult:
+    """rows: one dict per grid point (keys CSV_COLUMNS); curves: gamma/gamma_crit and the paper's
+    and the sharp k_crit/k3 on a fine grid; rho; gamma_crit [m]; spec; speed [m/s]."""
+
+    rows: list
+    curves: dict
+    rho: float
+    gamma_crit: float
+    spec: MapSpec
+    speed: float
+    sigma_min: float
+
+
+def _grid(params: VehicleParams, speed: float, spec: MapSpec):
+    mg = params.moving_mass * params.gravity
+    probe = theorem51_closed_form(setting(params, (1.0, 1.0, mg / (0.5 * params.semi_axes[2])), speed))
+    gamma_crit = probe.gamma_crit
+    if not gamma_crit > 0:
+        raise ValueError(f"the map is drawn in gamma / gamma_crit and needs gamma_crit > 0 "
+                         f"(a nonzero speed on a prolate hull), got gamma_crit = {gamma_crit!r} m")
+    a3 = float(params.semi_axes[2])
+    if spec.gamma_hi * gamma_crit >= a3:
+        raise ValueError(f"gamma_hi = {spec.gamma_hi} gamma_crit = {spec.gamma_hi * gamma_crit:.4g} m "
+                         f"puts the mass outside the hull (a3 = {a3:g} m); lower --gamma-range")
+    g_hat = np.linspace(spec.gamma_lo, spec.gamma_hi, spec.n_gamma)
+    k_hat = np.geomspace(spec.k_lo, spec.k_hi, spec.n_k)
+    return gamma_crit, g_hat, k_hat, mg
+
+
+def compute_map(params: VehicleParams, speed: float, spec: MapSpec = MapSpec(), progress=None) -> MapResult:
+    """Evaluate every verdict on the grid. progress: optional (total, desc) -> callable(n) factory."""
+    spec.validate()
+    gamma_crit, g_hat, k_hat, mg = _grid(params, speed, spec)
+    bar = progress or (lambda total, desc: (lambda n: None))
+    rows, gains, omega = [], [], 0.0
+    tick = bar(spec.n_gamma * spec.n_k, "stability-map: linear analysis")
+    for gh in g_hat:
+        gamma = gh * gamma_crit
+        k3 = mg / gamma
+        for kh in k_hat:
+            s = setting(params, (kh * k3, kh * k3, k3), speed)
+            cf, cert, sp = theorem51_closed_form(s), energy_casimir(s), spectrum(s)
+            omega = max(omega, float(np.abs(sp.leaf_eigenvalues).max()))
+            gains.append(s.K)
+            rows.append({
+                "gamma_m": gamma, "k12_N_per_m": kh * k3, "k3_N_per_m": k3, "speed_m_per_s": speed,
+                "gamma_over_crit": gh, "k_over_k3": kh, "theorem_stable": int(cf.stable),
+                "sharp_stable": int(cf.sharp_stable), "certificate_paper": cert.paper,
+                "certificate_level_set": cert.level_set, "certificate_leaf": cert.leaf,
+                "spectral_stable": int(sp.stable), "max_real_eig": sp.max_real,
+                "spectral_margin": sp.margin, "sigma_T": max(sp.max_real, 0.0) * spec.horizon,
+                "nonlinear": "not_run", "max_tilt_rad": float("nan"), "tilt_growth": float("nan"),
+                "max_mass_radius": float("nan"), "energy_drift": float("nan"),
+            })
+            tick(1)
+    if spec.simulate:
+        n_samples = int(np.ceil(spec.horizon / 0.05))
+        tick = bar(n_samples, f"stability-map: {len(rows)} nonlinear runs, {spec.horizon:g} s")
+        verdict = simulate_tilts(params, np.array(gains), speed, tilt0=spec.tilt0,
+                                 tilt_limit=spec.tilt_limit, growth_factor=spec.growth_factor,
+                                 horizon=spec.horizon,
+                                 omega_max=omega, progress=tick)
+        for i, row in enumerate(rows):
+            row.update(nonlinear="departed" if verdict.departed[i] else "bounded",
+                       max_tilt_rad=float(verdict.max_tilt[i]),
+                       tilt_growth=float(verdict.growth[i]),
+                       max_mass_radius=float(verdict.max_mass_radius[i]),
+                       energy_drift=float(verdict.energy_drift[i]))
+    m = np.diag(params.M1)[3:6]
+    rho = float((m[2] + params.moving_mass) / (m[0] + params.moving_mass))
+    fine = np.linspace(spec.gamma_lo, spec.gamma_hi, 400)
+    paper, sharp = [], []
+    for gh in fine:
+        cf = theorem51_closed_form(setting(params, (1.0, 1.0, mg / (gh * gamma_crit)), speed))
+        k3 = mg / (gh * gamma_crit)
+        paper.append(cf.k_crit[0] / k3)
+        sharp.append(cf.k_crit_sharp[0] / k3)
+    return MapResult(rows=rows, curves={"gamma_over_crit": fine, "paper": np.array(paper),
+                                        "sharp": np.array(sharp)},
+                     rho=rho, gamma_crit=gamma_crit, spec=spec, speed=float(speed),
+                     sigma_min=detectable_growth(spec.horizon, spec.growth_factor))
+
+
+def _atomic(path: Path, write) -> None:
+    """Write through a temporary file in the same folder, then rename: never a half-written file."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {path.parent}")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_csv(result: MapResult, path) -> None:
+    """One row per grid point, columns CSV_COLUMNS."""
+    if Path(path).suffix != ".csv":
+        raise ValueError(f"--csv must end in .csv, got {str(path)!r}")
+
+    def write(tmp):
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
+            w.writeheader()
+            for row in result.rows:
+                w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+    _atomic(Path(path), write)
+
+
+def write_png(result: MapResult, path) -> None:
+    """Regions (spectral / theorem), both closed-form boundaries, nonlinear verdicts as markers."""
+    if Path(path).suffix != ".png":
+        raise ValueError(f"--png must end in .png, got {str(path)!r}")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    spec = result.spec
+    g = np.array([r["gamma_over_crit"] for r in result.rows]).reshape(spec.n_gamma, spec.n_k)
+    k = np.array([r["k_over_k3"] for r in result.rows]).reshape(spec.n_gamma, spec.n_k)
+    spectral = np.array([r["spectral_stable"] for r in result.rows]).reshape(g.shape)
+    theorem = np.array([r["theorem_stable"] for r in result.rows]).reshape(g.shape)
+    region = spectral + theorem  # 0 unstable, 1 spectrally stable only, 2 theorem holds too
+    fig, ax = plt.subplots(figsize=(8, 6), dpi=120)
+    cmap = ListedColormap(["#f4c7c3", "#fff2cc", "#c9e7c4"])
+    ax.pcolormesh(g, k, region, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
+    c = result.curves
+    fin_p = np.isfinite(c["paper"]) & (c["paper"] < spec.k_hi * 2)
+    fin_s = np.isfinite(c["sharp"]) & (c["sharp"] < spec.k_hi * 2)
+    ax.plot(c["gamma_over_crit"][fin_p], c["paper"][fin_p], "k-", lw=2,
+            label=r"Theorem 5.1: $k/k_3 = \hat\gamma/(\hat\gamma-1)$")
+    ax.plot(c["gamma_over_crit"][fin_s], c["sharp"][fin_s], "b--", lw=2,
+            label=rf"sharp energy-Casimir: $k/k_3 = \hat\gamma/(\hat\gamma-\rho)$, $\rho$={result.rho:.3f}")
+    nl = np.array([r["nonlinear"] for r in result.rows]).reshape(g.shape)
+    if np.any(nl != "not_run"):
+        b, d = nl == "bounded", nl == "departed"
+        ax.plot(g[b], k[b], "o", ms=3, color="#1b5e20", label=f"nonlinear: bounded ({spec.horizon:g} s)")
+        ax.plot(g[d], k[d], "x", ms=4, color="#b71c1c", label="nonlinear: departed")
+    ax.set_yscale("log")
+    ax.set_xlim(spec.gamma_lo, spec.gamma_hi)
+    ax.set_ylim(spec.k_lo, spec.k_hi)
+    ax.set_xlabel(r"$\hat\gamma = \gamma / \gamma_{crit}$,  $\gamma_{crit} = (m_1-m_3)v^2/(\bar m g)$"
+                  f" = {result.gamma_crit:.4g} m")
+    ax.set_ylabel(r"$k_1/k_3 = k_2/k_3$,  $k_3 = \bar m g/\gamma$")
+    ax.set_title(f"Stability of long-axis descent (9), v = {result.speed:g} m/s\n"
+                 "red: spectrally unstable; yellow: stable, theorem silent; green: theorem holds",
+                 fontsize=10)
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    fig.tight_layout()
+    _atomic(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
+    plt.close(fig)

@@ -1,0 +1,160 @@
+"""Nonlinear evidence for the stability of equilibrium (9): batch RK4 from small tilts.
+
+Criterion (stated once, used everywhere): a run *departs* if, within the horizon T,
+  (a) its tilt grows: the largest tilt of the long axis from the vertical (the angle between
+      Gamma and e3) over [T/2, T] exceeds ``growth_factor`` (2) times the largest over [0, T/2]; or
+  (b) the long axis passes ``tilt_limit`` (pi/2: horizontal, no longer a descent); or
+  (c) the point mass leaves the hull ellipsoid (sum (r_i / a_i)^2 > 1); or the state stops
+      being finite.
+Otherwise it is *bounded*. (a) is what tells growth from a large but bounded oscillation: near the
+stability boundary the slow tilt mode is soft and a linearly stable run can swing to 30-80 times
+its initial tilt (measured: docs/stability.md), so a fixed multiple of tilt0 is not a criterion.
+A linear mode growing like exp(sigma t) trips (a) once exp(sigma T / 2) > growth_factor:
+:func:`detectable_growth` gives that resolution.
+
+The initial tilt is ``tilt0`` about a body axis at 30 degrees from e1 in the (e1, e2) plane, so
+both lateral directions (gains k1 and k2) are excited; the body velocities and the mass
+(relative to the hull) start at their equilibrium values, so the perturbation changes the
+Casimirs too (a generic, off-leaf perturbation).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ._linalg import normalize, quat_mul
+from .control import equilibrium, potential_shaping
+from .dynamics import case1_rhs, hamiltonian1, reduced_of, state_to_case1
+from .integrate import rk4_batch
+from .params import VehicleParams
+
+__all__ = ["SimulationVerdict", "simulate_tilts", "detectable_growth", "TILT_AXIS_ANGLE"]
+
+TILT_AXIS_ANGLE = np.deg2rad(30.0)  # tilt axis in the body (e1, e2) plane, from e1
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationVerdict:
+    """Per-run outcome, arrays of shape (N,).
+
+    departed: bool; max_tilt [rad] over the horizon (samples every ``sample`` s);
+    growth: max tilt over [T/2, T] / max tilt over [0, T/2];
+    max_mass_radius: max of sqrt(sum (r_i/a_i)^2) (>1: outside the hull);
+    energy_drift: |H(T) - H(0)| / (H(0) - H(x_e)), the closed-loop energy error of the integrator
+    relative to the perturbation energy (nan once a run departed: the criterion no longer needs it);
+    horizon [s], dt [s], tilt0, tilt_limit [rad], growth_factor as used.
+    """
+
+    departed: np.ndarray
+    max_tilt: np.ndarray
+    growth: np.ndarray
+    max_mass_radius: np.ndarray
+    energy_drift: np.ndarray
+    horizon: float
+    dt: float
+    tilt0: float
+    tilt_limit: float
+    growth_factor: float
+
+
+def detectable_growth(horizon: float, growth_factor: float = 2.0) -> float:
+    """Growth rate sigma [1/s] above which criterion (a) fires: exp(sigma T / 2) = growth_factor."""
+    return float(2.0 * np.log(growth_factor) / horizon)
+
+
+def _initial_states(params: VehicleParams, K: np.ndarray, speed: float, tilt0: float) -> np.ndarray:
+    arrays = params.arrays()
+    rows = []
+    axis = np.array([np.cos(TILT_AXIS_ANGLE), np.sin(TILT_AXIS_ANGLE), 0.0])
+    dq = np.r_[np.cos(tilt0 / 2), np.sin(tilt0 / 2) * axis]
+    for k in K:
+        eq = equilibrium(params, k, speed)
+        # Right-multiplying rotates about a body axis: the hull tilts by tilt0 off the vertical.
+        tilted = eq._replace(quaternion=normalize(quat_mul(eq.quaternion, dq)))
+        rows.append(state_to_case1(tilted, arrays))
+    return np.array(rows)
+
+
+def _closed_loop_energy(y: np.ndarray, arrays, K: np.ndarray) -> np.ndarray:
+    x = reduced_of(y)
+    r = x[..., 9:12]
+    return hamiltonian1(x, arrays) + 0.5 * np.sum(K * r * r, -1)
+
+
+def simulate_tilts(params: VehicleParams, K, speed: float, *, tilt0: float = 0.005,
+                   tilt_limit: float = np.pi / 2, growth_factor: float = 2.0, horizon: float = 200.0, dt: float | None = None,
+                   omega_max: float | None = None, sample: float = 0.05, progress=None) -> SimulationVerdict:
+    """Integrate N closed loops (gains K (N, 3) [N/m]) from a tilt of tilt0 [rad] off (9).
+
+    dt: RK4 step [s]; default 0.2 / omega_max (omega_max [rad/s]: the fastest linear frequency
+    in the batch, e.g. max |lambda| from movingmass.stability.spectrum; required if dt is None).
+    RK4's amplitude error on an oscillation of frequency w is (w dt)^6 / 144 per step, so
+    w dt <= 0.2 keeps the numerical damping below 1e-6 per step on the fastest mode and far
+    below on the slow tilt modes that decide stability. progress: callable(n_samples_done).
+    """
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    if K.ndim != 2 or K.shape[1] != 3 or not np.all(np.isfinite(K)) or np.any(K <= 0):
+        raise ValueError(f"controller.K must be positive finite gains of shape (N, 3), got shape {K.shape}")
+    for name, val in (("tilt0", tilt0), ("tilt_limit", tilt_limit), ("horizon", horizon),
+                      ("sample", sample), ("growth_factor", growth_factor)):
+        if not np.isfinite(val) or val <= 0:
+            raise ValueError(f"{name} must be positive and finite, got {val!r}")
+    if not tilt0 < tilt_limit <= np.pi:
+        raise ValueError(f"need tilt0 < tilt_limit <= pi, got tilt0={tilt0!r}, tilt_limit={tilt_limit!r}")
+    if growth_factor <= 1:
+        raise ValueError(f"growth_factor must exceed 1, got {growth_factor!r}")
+    if dt is None:
+        if omega_max is None or not np.isfinite(omega_max) or omega_max <= 0:
+            raise ValueError("simulate_tilts needs dt or a positive omega_max")
+        dt = 0.2 / omega_max
+    if not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be positive and finite, got {dt!r}")
+    arrays = params.arrays()
+    y = _initial_states(params, K, speed, tilt0)
+    x_e = np.array([state_to_case1(equilibrium(params, k, speed), arrays) for k in K])
+    e0 = _closed_loop_energy(y, arrays, K)
+    pert = e0 - _closed_loop_energy(x_e, arrays, K)
+    substeps = max(1, int(np.ceil(sample / dt)))
+    n_samples = max(1, int(np.ceil(horizon / sample)))
+    control = potential_shaping(K)
+    semi = params.semi_axes
+    max_tilt = np.zeros(len(K))
+    half_max = np.zeros((2, len(K)))  # max tilt over [0, T/2) and [T/2, T]
+    max_rad = np.zeros(len(K))
+    departed = np.zeros(len(K), dtype=bool)
+    chunk = 50
+    done = 0
+    t0 = 0.0
+    while done < n_samples:
+        m = min(chunk, n_samples - done)
+        t = t0 + sample * np.arange(m + 1)
+        traj = rk4_batch(case1_rhs, y, t, arrays, control, substeps=substeps)[1:]
+        x = reduced_of(traj)
+        tilt = np.arccos(np.clip(x[..., 8], -1.0, 1.0))
+        rad = np.sqrt(np.sum((x[..., 9:12] / semi) ** 2, -1))
+        finite = np.all(np.isfinite(traj), axis=(0, 2))
+        tilt = np.where(np.isfinite(tilt), tilt, np.pi)
+        late = (done + 1 + np.arange(m)) * 2 > n_samples  # sample index in the second half
+        for h, mask in ((0, ~late), (1, late)):
+            if mask.any():
+                half_max[h] = np.fmax(half_max[h], tilt[mask].max(0))
+        max_tilt = np.fmax(max_tilt, tilt.max(0))
+        max_rad = np.fmax(max_rad, np.nanmax(np.where(np.isfinite(rad), rad, np.inf), 0))
+        departed |= (max_tilt > tilt_limit) | (max_rad > 1.0) | ~finite
+        y = np.where(np.isfinite(traj[-1]), traj[-1], 0.0)
+        y[:, 3] = np.where(np.all(np.isfinite(traj[-1]), -1), y[:, 3], 1.0)  # keep q valid
+        t0 = t[-1]
+        done += m
+        if progress is not None:
+            progress(m)
+    growth = half_max[1] / np.maximum(half_max[0], tilt0)
+    departed |= growth > growth_factor
+    drift = np.abs(_closed_loop_energy(y, arrays, K) - e0) / pert
+    drift = np.where(departed, np.nan, drift)
+    return SimulationVerdict(departed=departed, max_tilt=max_tilt, growth=growth, max_mass_radius=max_rad,
+                             energy_drift=drift, horizon=float(n_samples * sample), dt=float(sample / substeps),
+                             tilt0=float(tilt0), tilt_limit=float(tilt_limit),
+                             growth_factor=float(growth_factor))
+
