@@ -32,6 +32,9 @@ __all__ = ["Case", "cases", "trajectory_errors", "max_errors", "run_reference", 
 # Bars of issue 3 (RK4, dt = 1 ms, 20 s): hull position [m], orientation [rad], mass position [m].
 BOUNDS = {"position": 1e-8, "orientation": 1e-8, "mass_position": 1e-8}
 QUANTITIES = ("position", "orientation", "mass_position", "velocity", "angular_velocity", "mass_velocity")
+# RK4's error ratio for dt -> dt/2 is 2^4 = 16; the O(dt^5) term and the reference's own error
+# (~1e-12) move it by well under 25%.
+RATIO_BOUNDS = (12.0, 20.0)
 SAMPLE = 0.01  # s between compared samples
 T_FINAL = 20.0
 
@@ -156,8 +159,11 @@ def validate(progress: bool = False) -> dict:
     # Convergence: RK4's global error falls 2^4 = 16x when dt halves.
     half = max_errors(ref0, run_case(case0, dt=5e-4))
     ratios = {k: err0[k] / half[k] for k in BOUNDS}
+    lo, hi = RATIO_BOUNDS
+    conv_ok = all(lo < ratios[k] < hi for k in ("position", "mass_position"))
     report["convergence"] = {"case": case0.name, "dt": [1e-3, 5e-4], "max_errors_half_dt": half,
-                             "ratio": ratios}
+                             "ratio": ratios, "ratio_bounds": list(RATIO_BOUNDS), "passed": conv_ok}
+    passed &= conv_ok
     if bar is not None:
         bar.update()
         bar.close()

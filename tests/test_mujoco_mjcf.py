@@ -1,0 +1,141 @@
+"""The MJCF files and the MjSpec builder: numbers from VehicleParams, the load-time check."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from movingmass import callback, mjcf
+from movingmass.mujoco_sim import get_state, simulate_mujoco
+from movingmass.params import VehicleParams
+from movingmass.scenario import DEFAULT_GAMMA, DEFAULT_SPEED, default_scenario
+
+
+def test_static_file_matches_default_parameters():
+    m = mjcf.load_model()   # raises on any mismatch
+    assert (m.nq, m.nv, m.nu) == (10, 9, 3)
+    built = mjcf.build_model()
+    for field in ("body_mass", "body_ipos", "body_inertia", "geom_size", "geom_pos", "jnt_range",
+                  "actuator_gear", "numeric_data", "key_qpos", "key_qvel", "key_ctrl", "opt.gravity"):
+        obj_a, obj_b = (m.opt, built.opt) if field.startswith("opt.") else (m, built)
+        name = field.split(".")[-1]
+        np.testing.assert_array_equal(getattr(obj_a, name), getattr(obj_b, name), err_msg=field)
+
+
+@pytest.mark.parametrize("change, field", [
+    (dict(moving_mass=9.0), "body_mass[hull]"),
+    (dict(semi_axes=(0.15, 0.15, 0.8)), "body_mass[hull]"),
+    (dict(hull_cg=(0.0, 0.0, 0.01)), "body_ipos[hull]"),
+    (dict(hull_centre=(0.0, 0.0, 0.01)), "geom_pos[hull]"),
+    (dict(gravity=9.8), "opt.gravity"),
+    (dict(added_inertia=np.diag([6.0, 6.0, 0.0, 65.0, 65.0, 4.3])), "movingmass_hydro:hull Theta"),
+])
+def test_mismatch_is_a_clear_error_naming_the_field(change, field):
+    with pytest.raises(ValueError, match=f"model/params mismatch: {field.replace('[', '.').replace(']', '.')}"):
+        mjcf.load_model(params=VehicleParams(**change))
+
+
+def test_hand_edited_static_file_is_rejected(tmp_path):
+    text = mjcf.MODEL_XML.read_text().replace('mass="10"', 'mass="10.5"')
+    bad = tmp_path / "movingmass.xml"
+    bad.write_text(text)
+    with pytest.raises(ValueError, match=r"body_mass\[mass\] \(moving_mass\) is 10.5"):
+        mjcf.load_model(bad)
+    with pytest.raises(FileNotFoundError):
+        mjcf.load_model(tmp_path / "missing.xml")
+
+
+def test_bad_builder_arguments():
+    with pytest.raises(ValueError, match="hydro must be one of"):
+        mjcf.build_spec(hydro="magic")
+    with pytest.raises(ValueError, match="integrator must be one of"):
+        mjcf.build_model(integrator="leapfrog")
+    with pytest.raises(ValueError, match="ctrl_limit must be a positive force"):
+        mjcf.build_model(ctrl_limit=-1.0)
+    with pytest.raises(ValueError, match="timestep must be a positive"):
+        mjcf.build_model(timestep=0.0)
+    with pytest.raises(ValueError, match="params must be a VehicleParams"):
+        mjcf.build_spec({"moving_mass": 3})
+
+
+def test_builder_follows_any_parameters():
+    p = VehicleParams(semi_axes=(0.2, 0.12, 0.6), moving_mass=4.0, hull_cg=(0.01, 0.0, -0.02),
+                      hull_centre=(0.0, 0.005, 0.03), gravity=9.7)
+    m = mjcf.build_model(p, ctrl_limit=50.0)
+    mjcf.check_model(m, p)
+    np.testing.assert_allclose(m.actuator_ctrlrange, [[-50.0, 50.0]] * 3)
+    assert m.actuator_ctrllimited.all()
+    # Total mass is the displaced mass (neutral buoyancy), total rotational inertia the paper's.
+    assert np.isclose(m.body_mass.sum(), p.displaced_mass, rtol=1e-14)
+
+
+def test_slider_box_lies_inside_the_hull():
+    for p in (VehicleParams(), VehicleParams(semi_axes=(0.3, 0.1, 0.5), hull_centre=(0.01, 0.0, -0.1))):
+        lo, hi = mjcf.slider_ranges(p).T
+        corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(3, -1).T
+        inside = np.sum(((corners - p.hull_centre) / p.semi_axes) ** 2, axis=1)
+        assert np.all(inside <= 1.0 + 1e-12)   # the box's corners touch the ellipsoid exactly
+        assert np.isclose(inside.max(), 1.0)
+
+
+def test_scene_has_lights_fog_cameras_and_a_translucent_hull():
+    m = mjcf.build_model(scene=True)
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)}
+    assert {"chase", "overview", "follow"} <= names
+    tracking = [i for i in range(m.ncam) if m.cam_mode[i] != mujoco.mjtCamLight.mjCAMLIGHT_FIXED]
+    assert len(tracking) >= 1
+    assert m.nlight >= 1
+    assert m.vis.map.fogend > m.vis.map.fogstart > 0
+    hull = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "hull")
+    assert 0 < m.geom_rgba[hull, 3] < 1
+    assert m.nkey == 1
+
+
+def test_home_keyframe_is_steady_descent():
+    # The home keyframe (equilibrium (9) of the default example, ctrl = -mbar g e3) stays put:
+    # 2 s of RK4 keep the body 3-axis down and the mass at gamma to round-off.
+    p = VehicleParams()
+    m = mjcf.build_model(p)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
+    s0 = get_state(m, d)
+    np.testing.assert_allclose(s0.velocity, [0.0, 0.0, DEFAULT_SPEED], atol=1e-15)
+    np.testing.assert_allclose(s0.mass_position, [0.0, 0.0, DEFAULT_GAMMA], atol=1e-15)
+    with callback.installed():
+        for _ in range(2000):
+            mujoco.mj_step(m, d)
+    s = get_state(m, d)
+    np.testing.assert_allclose(s.position, [0.0, 0.0, -2.0 * DEFAULT_SPEED], atol=1e-9)
+    np.testing.assert_allclose(s.mass_position, s0.mass_position, atol=1e-12)
+    np.testing.assert_allclose(np.abs(s.quaternion), [0.0, 1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_plugin_backend_agrees_with_callback():
+    from movingmass import _plugin
+    if not _plugin.load():
+        pytest.skip(f"native plugin unavailable: {_plugin.REASON}")
+    sc = default_scenario()
+    p = sc.vehicle.with_(hull_centre=(0.004, -0.003, -0.05))
+    t = np.linspace(0.0, 1.0, 11)
+    a = simulate_mujoco(p, sc.initial, t, sc.controller.build(), hydro="callback")
+    b = simulate_mujoco(p, sc.initial, t, sc.controller.build(), hydro="plugin")
+    # Same equations, C vs numpy arithmetic: round-off only (~1e-15 per step, 1000 steps).
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-11)
+
+
+def test_mujoco_fluid_backend_has_buoyancy_but_no_added_mass_in_m():
+    m = mjcf.build_model(hydro="mujoco_fluid")
+    assert mjcf.hydro_backend(m) == "mujoco_fluid"
+    assert m.opt.density == VehicleParams().fluid_density
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    with callback.installed():
+        mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    assert np.isclose(M[0, 0], VehicleParams().displaced_mass, rtol=1e-14)   # rigid only
+    # Buoyancy balances the weight: at rest (no velocity) the hull does not accelerate.
+    d.qvel[:] = 0
+    with callback.installed():
+        mujoco.mj_forward(m, d)
+    assert np.abs(d.qacc[:3]).max() < 1e-9
