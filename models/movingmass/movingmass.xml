@@ -70,7 +70,7 @@
         <inertial pos="0 0 0" mass="10" diaginertia="1e-06 1e-06 1e-06"/>
         <joint name="mass_x" class="slider" axis="1 0 0" range="-0.08660254037844387 0.08660254037844387"/>
         <joint name="mass_y" class="slider" axis="0 1 0" range="-0.08660254037844387 0.08660254037844387"/>
-        <joint name="mass_z" class="slider" axis="0 0 1" range="-0.4330127018922193 0.4330127018922193"/>
+        <joint name="mass_z" class="slider" axis="0 0 1" range="-0.43301270189221935 0.43301270189221935"/>
         <geom name="mass" class="mass"/>
       </body>
     </body>
