@@ -313,6 +313,19 @@ def test_36_numbers_equal_21_numbers():
     np.testing.assert_array_equal(d[0][1], d[1][1])
 
 
+def test_buoyancy_follows_the_gravity_flag():
+    """Buoyancy rho V g is the fluid's reaction to gravity: with <flag gravity="disable"/> MuJoCo
+    drops the weights, and the plugin drops buoyancy (at rest nothing else acts)."""
+    p = CASES["offset"]
+    xml = model_xml([vehicle(p)])
+    for flag, want in (("enable", p.displaced_mass * p.gravity), ("disable", 0.0)):
+        m = compile_xml(xml.replace("<extension>", f'<option><flag gravity="{flag}"/></option>'
+                                                    "<extension>", 1))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        np.testing.assert_allclose(d.qfrc_passive[2], want, rtol=ROUND_OFF, atol=0)
+
+
 # ----- several vehicles, idempotency, copies, threads ---------------------------------------
 
 def test_two_vehicles_in_one_model():
