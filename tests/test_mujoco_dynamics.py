@@ -201,3 +201,38 @@ def test_state_round_trip_and_free_joint_convention():
     R = d.xmat[1].reshape(3, 3)
     np.testing.assert_allclose(d.qvel[0:3], R @ s.velocity, atol=1e-15)
     np.testing.assert_allclose(d.cvel[1][0:3], R @ s.angular_velocity, atol=1e-14)  # cvel: world axes
+
+
+def test_velocity_terms_equal_mujocos_ellipsoid_fluid_model():
+    # MuJoCo's ellipsoid fluid model (drag/lift off) applies exactly the Kirchhoff velocity terms
+    # (Pi x Omega + P x v, P x Omega) of the geom-centred added mass, and no acceleration term.
+    # Ours = those + Theta (0, Omega x v) (the Jdot term, which belongs with the acceleration
+    # term MuJoCo leaves out) + buoyancy. With Theta taken from MuJoCo's own virtual mass and
+    # inertia (its kappa quadrature differs from Lamb's closed form by ~1e-6), the rest must agree
+    # to round-off, also with the centre of buoyancy off the origin.
+    from movingmass.dynamics import State
+    from movingmass.hydro import shift_added_inertia
+
+    base = VehicleParams(hull_centre=(0.01, -0.02, 0.05), hull_cg=(0.0, 0.003, -0.01))
+    m_fluid = mjcf.build_model(base, hydro="mujoco_fluid", slider_limits=False)
+    fluid = m_fluid.geom_fluid[mujoco.mj_name2id(m_fluid, mujoco.mjtObj.mjOBJ_GEOM, "hull")]
+    rho = base.fluid_density
+    theta = shift_added_inertia(np.diag(rho * np.concatenate([fluid[9:12], fluid[6:9]])), base.hull_centre)
+    p = base.with_(added_inertia=theta)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        s = _random_state(p, rng)
+        df = mujoco.MjData(m_fluid)
+        set_state(m_fluid, df, s)
+        mujoco.mj_forward(m_fluid, df)           # callback NOT installed: MuJoCo's fluid only
+        m_ours = mjcf.build_model(p, slider_limits=False)
+        d = _forward(m_ours, s, np.zeros(3))
+        R = d.xmat[1].reshape(3, 3)
+        F = rho * p.volume * p.gravity * np.array([0.0, 0.0, 1.0])
+        buoyancy = np.concatenate([F, np.cross(p.hull_centre, R.T @ F)])
+        jd = p.theta[:, 3:] @ np.cross(s.angular_velocity, s.velocity)
+        jdot = np.concatenate([R @ jd[3:], jd[:3]])
+        ours = d.qfrc_passive[:6] - buoyancy - jdot
+        scale = np.abs(df.qfrc_passive[:6]).max()
+        np.testing.assert_allclose(ours, df.qfrc_passive[:6], rtol=0, atol=1e-12 * max(scale, 1.0))
+        assert np.abs(jdot).max() > 1e-3 * scale   # the Jdot term is not negligible here

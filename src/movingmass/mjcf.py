@@ -154,6 +154,13 @@ def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slide
             np.zeros((6, 6)), params.fluid_density, params.volume, params.hull_centre))
         geom.fluid_ellipsoid = 1.0
         geom.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]  # blunt, slender, angular drag, Kutta, Magnus
+        # The point mass is inside the hull: no fluid force on it. A body without an ellipsoid-
+        # model geom would get MuJoCo's inertia-box drag, so its (visual) geom joins the
+        # ellipsoid model with zero coefficients; build_model zeroes the virtual mass/inertia the
+        # compiler derives from the sphere.
+        mass_geom = spec.geom(MASS)
+        mass_geom.fluid_ellipsoid = 1.0
+        mass_geom.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]
 
 
 def _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator) -> None:
@@ -280,6 +287,8 @@ def build_model(params: VehicleParams | None = None, hydro: str = "callback", **
     params = VehicleParams() if params is None else params
     spec = build_spec(params, hydro, **kwargs)
     model = compile_spec(spec)
+    if hydro == "mujoco_fluid":
+        model.geom_fluid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, MASS), 1:] = 0.0
     check_model(model, params, hydro=hydro, slider_limits=kwargs.get("slider_limits", True))
     return model
 
@@ -435,6 +444,10 @@ def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> Non
         if fluid[0] != 1.0:
             raise ValueError(f"model/params mismatch: geom {prefix + HULL!r} must use fluidshape='ellipsoid'")
         _close(f"geom_fluid[{prefix}{HULL}] drag/lift coefficients", fluid[1:6], np.zeros(5), scale=1.0)
+        mass_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, prefix + MASS)
+        if mass_geom < 0 or m.geom_fluid[mass_geom, 0] != 1.0 or np.any(m.geom_fluid[mass_geom, 1:]):
+            raise ValueError(f"model/params mismatch: hydro='mujoco_fluid' needs geom {prefix + MASS!r} in the "
+                             f"ellipsoid fluid model with all coefficients and virtual mass 0 (use build_model)")
     elif m.opt.density != 0.0 or m.opt.viscosity != 0.0:
         raise ValueError(f"model/params mismatch: hydro={backend!r} needs MuJoCo's fluid model off "
                          f"(density {m.opt.density}, viscosity {m.opt.viscosity})")
