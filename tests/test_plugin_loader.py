@@ -1,7 +1,8 @@
 """movingmass._plugin: loading the native plugin, and the callback fallback that says so once.
 
-Each fallback case runs in a fresh interpreter (the loader caches its result per process and
-MuJoCo cannot unregister a plugin).
+Each case runs in a fresh interpreter (the loader caches its result per process and MuJoCo
+cannot unregister a plugin) that loads _plugin.py on its own, without the package's __init__
+(which calls load() at import).
 """
 
 from __future__ import annotations
@@ -15,15 +16,19 @@ import pytest
 
 from movingmass import _plugin
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+LOADER = Path(_plugin.__file__).resolve()
 
 PROBE = """
 import warnings
 warnings.simplefilter("always")
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
-    import movingmass._plugin as p
-    {patch}
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("loader_under_test", {loader!r})
+    p = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(p)
+    from pathlib import Path
+    p.library_path = lambda: Path({library!r})
     first, second = p.load(), p.load()
 print(first, second, p.AVAILABLE, p.default_backend(), len(caught))
 print(p.REASON)
@@ -31,10 +36,13 @@ print(caught[0].message if caught else "")
 """
 
 
-def run_probe(patch: str = "", **env) -> list[str]:
+def run_probe(library: Path | None = None, **env) -> list[str]:
+    """Run load() twice in a fresh interpreter; library: where the plugin library is supposed to
+    be (default: where the install put it, next to the real _plugin.py)."""
+    library = LOADER.with_name(_plugin.LIBRARY_NAME) if library is None else library
     environ = dict(os.environ, **env)
-    environ["PYTHONPATH"] = os.pathsep.join([SRC, environ.get("PYTHONPATH", "")])
-    out = subprocess.run([sys.executable, "-c", PROBE.format(patch=patch)], env=environ,
+    code = PROBE.format(loader=str(LOADER), library=str(library))
+    out = subprocess.run([sys.executable, "-c", code], env=environ,
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return out.stdout.splitlines()
@@ -48,8 +56,7 @@ def test_disabled_by_environment_falls_back_and_warns_once():
 
 
 def test_missing_library_falls_back_and_warns_once():
-    patch = "from pathlib import Path; p.library_path = lambda: Path('/nonexistent/libx.so')"
-    lines = run_probe(patch=patch, **{_plugin.DISABLE_ENV: "0"})
+    lines = run_probe(Path("/nonexistent/libx.so"), **{_plugin.DISABLE_ENV: "0"})
     assert lines[0] == "False False False callback 1"
     assert "/nonexistent/libx.so was not built" in lines[1]
 
@@ -57,8 +64,7 @@ def test_missing_library_falls_back_and_warns_once():
 def test_library_that_fails_to_load_falls_back(tmp_path):
     bogus = tmp_path / "libbogus.so"
     bogus.write_text("not a shared library")
-    patch = f"from pathlib import Path; p.library_path = lambda: Path({str(bogus)!r})"
-    lines = run_probe(patch=patch, **{_plugin.DISABLE_ENV: "0"})
+    lines = run_probe(bogus, **{_plugin.DISABLE_ENV: "0"})
     assert lines[0] == "False False False callback 1"
     assert "loading" in lines[1] and "failed" in lines[1]
 
