@@ -259,16 +259,19 @@ def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSe
 
 
 def write_still(scenario: Scenario | str | os.PathLike, out, time: float,
-                settings: RenderSettings | None = None, hydro: str | None = None) -> Path:
-    """One PNG frame of ``scenario`` at ``time`` [s] (atomic write, like the videos)."""
+                settings: RenderSettings | None = None, compare=None, hydro: str | None = None) -> Path:
+    """One PNG frame of ``scenario`` (and ``compare`` beside it) at ``time`` [s], written atomically."""
     import mediapy
     settings = settings or RenderSettings()
-    scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    runs = [s if isinstance(s, Scenario) else load_scenario(s) for s in [scenario, compare] if s is not None]
     short = RenderSettings(time, settings.width, settings.height, settings.fps, settings.camera)
+    label = (lambda s: s.name) if len(runs) > 1 else (lambda s: None)
     last = None
-    for last in frames(scenario, short, hydro):
+    for last in _side_by_side(*(frames(s, short, hydro, label(s)) for s in runs)):
         pass
     out = Path(out)
+    if out.suffix.lower() != ".png":
+        raise ValueError(f"still must end in .png, got {str(out)!r}")
     with _atomic_output(out) as tmp:
         mediapy.write_image(tmp, last)
     return out
