@@ -45,12 +45,13 @@ def test_frames_shape_dtype_and_content(tiny_frames):
     assert all(np.any(a != b) for a, b in zip(tiny_frames[:-1], tiny_frames[1:]))
 
 
-def test_video_decodes_with_the_right_frames(tmp_path):
-    out = render.render_video(STABLE, tmp_path / "v.mp4", TINY, show_progress=False)
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_video_decodes_with_the_right_frames(tmp_path, suffix):
+    out = render.render_video(STABLE, tmp_path / f"v{suffix}", TINY, show_progress=False)
     video = _decode(out)
     assert video.shape == (5, 48, 64, 3)
     assert video.std() > 1.0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]  # no temporary left
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"v{suffix}"]  # no temporary left
 
 
 def test_compare_is_side_by_side(tmp_path):

@@ -20,13 +20,18 @@ its sliders (the model's ranges are the largest box inside the hull ellipsoid) o
 from __future__ import annotations
 
 import collections
+import os
 
-import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.rl import control
-from dm_control.suite import base
-from dm_control.utils import containers, rewards
-from dm_env import specs
+# dm_control picks its rendering backend when first imported: offscreen EGL (works on CPU-only
+# machines, no display) unless the user chose another, so physics.render() works headless.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+from dm_control import mujoco as dm_mujoco  # noqa: E402
+from dm_control.rl import control  # noqa: E402
+from dm_control.suite import base  # noqa: E402
+from dm_control.utils import containers, rewards  # noqa: E402
+from dm_env import specs  # noqa: E402
 
 from .._linalg import quat_mul
 from ..control import DOWN_QUATERNION
