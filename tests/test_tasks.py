@@ -88,6 +88,20 @@ def test_recover_starts_at_large_tilt_and_descent_near_vertical():
         assert env.physics.descent_speed() > 0
 
 
+def test_reorient_target_is_reachable_and_in_range():
+    """The target is 20-60 deg off straight down, in the vertical plane of the initial axis."""
+    for seed in range(5):
+        env = tasks.load("reorient", task_kwargs={"random": seed})
+        env.reset()
+        target, axis = env.task.target, env.physics.long_axis()
+        off_down = np.degrees(np.arccos(-target[2]))
+        assert 20.0 - 1e-9 <= off_down <= 60.0 + 1e-9
+        # Coplanar with the vertical: det[target, axis, e_z] = 0 up to round-off (~1e-16).
+        assert abs(np.linalg.det(np.stack([target, axis, [0.0, 0.0, 1.0]]))) < 1e-12
+        # At rest: zero total linear momentum, so the body velocity is small (mass motion only).
+        assert np.linalg.norm(env.physics.body_velocity()) < 0.01
+
+
 def test_termination_when_the_mass_reaches_an_end_stop():
     env = tasks.load("descent", task_kwargs={"random": 0})
     env.reset()

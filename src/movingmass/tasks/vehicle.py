@@ -33,7 +33,7 @@ from dm_control.suite import base  # noqa: E402
 from dm_control.utils import containers, rewards  # noqa: E402
 from dm_env import specs  # noqa: E402
 
-from .._linalg import quat_mul
+from .._linalg import quat_mul, quat_to_mat
 from ..control import DOWN_QUATERNION
 from ..dynamics import State
 from ..params import VehicleParams
@@ -152,7 +152,6 @@ def velocity_for_momentum(params: VehicleParams, quaternion, omega, r, rdot, mom
 
     Uses Case 2's P = M_2(r)[3:6] (Omega, v, r_mbar-dot) (rows of the linear momentum).
     """
-    from .._linalg import quat_to_mat
     rot = quat_to_mat(np.asarray(quaternion, dtype=float))
     m2 = params.M2(np.asarray(r, dtype=float))[3:6]
     rhs = rot.T @ np.asarray(momentum_world, dtype=float) - m2[:, :3] @ omega - m2[:, 6:] @ rdot
@@ -163,7 +162,6 @@ def descent_momentum(params: VehicleParams, speed: float, gamma: float) -> np.nd
     """World linear momentum (3,) [kg m/s] of the steady descent (9) at ``speed``, mass at gamma e3."""
     eta = np.concatenate([np.zeros(3), speed * _E3, np.zeros(3)])
     p_body = params.M2(gamma * _E3)[3:6] @ eta
-    from .._linalg import quat_to_mat
     return quat_to_mat(DOWN_QUATERNION) @ p_body
 
 
