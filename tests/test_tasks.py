@@ -181,6 +181,12 @@ def test_unknown_task_and_policy_are_clear_errors():
         baselines.make_policy("lqr", env)
     with pytest.raises(ValueError, match="min_tilt"):
         tasks.load("recover", task_kwargs={"min_tilt": 2.0, "max_tilt": 1.0})
+    with pytest.raises(ValueError, match="gamma"):
+        tasks.load("descent", task_kwargs={"gamma": 0.9})
+    with pytest.raises(ValueError, match="speed"):
+        tasks.load("descent", task_kwargs={"speed": -1.0})
+    with pytest.raises(ValueError, match="max_angle"):
+        tasks.load("reorient", task_kwargs={"max_angle": 2.0})
 
 
 def test_step_type_sequence_ends_with_time_limit():

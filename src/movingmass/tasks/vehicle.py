@@ -172,6 +172,11 @@ class _VehicleTask(base.Task):
     def __init__(self, params: VehicleParams | None = None, speed: float = DEFAULT_SPEED,
                  gamma: float = DEFAULT_GAMMA, random=None):
         self._params = params or VehicleParams()
+        if not np.isfinite(speed) or speed < 0:
+            raise ValueError(f"speed must be a non-negative descent speed [m/s], got {speed!r}")
+        if not 0 < gamma < self._params.semi_axes[2]:
+            raise ValueError(f"gamma must lie inside the hull, 0 < gamma < {self._params.semi_axes[2]} m, "
+                             f"got {gamma!r}")
         self._speed = float(speed)
         self._gamma = float(gamma)
         self._u_max = actuator_force_limit(self._params)
@@ -229,6 +234,8 @@ class Descent(_VehicleTask):
     """Hold steady long-axis descent from a start tilted up to ``max_tilt`` [rad]."""
 
     def __init__(self, max_tilt: float = np.radians(10.0), **kwargs):
+        if not 0.0 <= max_tilt <= np.pi:
+            raise ValueError(f"max_tilt must be in [0, pi] rad, got {max_tilt!r}")
         self._max_tilt = float(max_tilt)
         super().__init__(**kwargs)
 
