@@ -7,11 +7,16 @@ from .control import damped_potential_shaping, equilibrium, potential_shaping, t
 from .dynamics import State, case1_rhs, case2_rhs
 from .hydro import ellipsoid_added_inertia, shift_added_inertia
 from .params import VehicleParams
+from . import _plugin
+
+# Registers movingmass.hydrodynamics with MuJoCo; warns once and falls back to the callback
+# backend if the native library was not built.
+PLUGIN_AVAILABLE = _plugin.load()
 
 __version__ = "0.1.0"
 
 __all__ = [
     "VehicleParams", "State", "case1_rhs", "case2_rhs", "ellipsoid_added_inertia",
     "shift_added_inertia", "potential_shaping", "damped_potential_shaping", "equilibrium",
-    "theorem51",
+    "theorem51", "PLUGIN_AVAILABLE",
 ]
