@@ -182,3 +182,46 @@ def test_two_vehicles_in_one_model_each_match_their_own_single_model():
         # (round-off ~1e-16 per step, 500 steps).
         for a, b in zip(got, State(*(f[-1] for f in single))):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_threads_stepping_their_own_data_get_the_sequential_numbers():
+    # mj_step releases the GIL; the callback then runs in several threads at once. Its scratch
+    # arrays are per MjData, so each thread's run is bit-identical to a sequential one.
+    import sys
+    import threading
+
+    m = mjcf.build_model()
+    starts = []
+    for k in range(3):
+        d = mujoco.MjData(m)
+        set_state(m, d, default_scenario().initial._replace(angular_velocity=np.array([0.02 * k, 0.01, -0.03])))
+        starts.append(d)
+
+    def run(d, out, i):
+        for _ in range(400):
+            mujoco.mj_step(m, d)
+        out[i] = np.concatenate([d.qpos, d.qvel])
+
+    with callback.installed():
+        seq = [None] * 3
+        for i, d in enumerate(starts):
+            run(_copy(m, d), seq, i)
+        par = [None] * 3
+        threads = [threading.Thread(target=run, args=(_copy(m, d), par, i)) for i, d in enumerate(starts)]
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(1e-6)   # switch threads as often as possible: interleave callbacks
+        try:
+            for th in threads:
+                th.start()
+            for th in threads:
+                th.join()
+        finally:
+            sys.setswitchinterval(interval)
+    for a, b in zip(seq, par):
+        np.testing.assert_array_equal(a, b)
+
+
+def _copy(m, d):
+    out = mujoco.MjData(m)
+    out.qpos[:], out.qvel[:] = d.qpos, d.qvel
+    return out

@@ -153,46 +153,48 @@ def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-# Work arrays reused by every call (MuJoCo calls the callback on the calling thread and the
-# bindings hold the GIL, so one set per process is safe).
-_S = np.zeros((6, 6))          # J: qvel (v_world, Omega) -> twist (Omega, v)
-_S[0:3, 3:6] = np.eye(3)
-_ST = _S.T                     # a view: follows _S
-_TS = np.empty((6, 6))
-_A = np.empty((6, 6))
-_A_FLAT = _A.reshape(-1)       # a view
-
-
 class _DataViews(NamedTuple):
-    """Numpy views of one MjData's buffers (fetching them costs a wrapper each time)."""
+    """Per-MjData numpy views of its buffers (fetching them costs a wrapper each time) and work
+    arrays: one set per MjData, so threads stepping different MjData never share scratch space."""
 
     M: np.ndarray
     qfrc: np.ndarray
     xmat: np.ndarray
     qvel: np.ndarray
+    S: np.ndarray        # (6, 6) J: qvel (v_world, Omega) -> twist (Omega, v); S[3:6, 0:3] = R^T
+    ST: np.ndarray       # its transpose (a view)
+    TS: np.ndarray       # (6, 6) Theta J
+    A: np.ndarray        # (6, 6) J^T Theta J
+    A_flat: np.ndarray   # (36,) view of A
 
 
-_DATA = ModelCache(lambda d: _DataViews(d.M, d.qfrc_passive, d.xmat, d.qvel))
+def _views(d) -> _DataViews:
+    S = np.zeros((6, 6))
+    S[0:3, 3:6] = np.eye(3)
+    A = np.empty((6, 6))
+    return _DataViews(d.M, d.qfrc_passive, d.xmat, d.qvel, S, S.T, np.empty((6, 6)), A, A.reshape(-1))
+
+
+_DATA = ModelCache(_views)
 
 
 def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
     need_factor = any(veh.has_theta for veh in vehicles)
     if need_factor:
         mujoco.mj_makeM(m, d)   # rebuild M from the CRB: the passive stage becomes idempotent
-    views = _DATA.get(d)
-    M, frc, xmat, qvel = views
+    M, frc, xmat, qvel, S, ST, TS, A, A_flat = _DATA.get(d)
     for veh in vehicles:
         R = xmat[veh.body].reshape(3, 3)
         a = veh.dof
         qv = qvel[a:a + 6]
         if veh.has_theta:
             # 1. A = J^T Theta J into the free joint's block of M.
-            _S[3:6, 0:3] = R.T
-            np.matmul(veh.theta, _S, out=_TS)
-            np.matmul(_ST, _TS, out=_A)
-            M[veh.m_index] += _A_FLAT[veh.flat]
+            S[3:6, 0:3] = R.T
+            np.matmul(veh.theta, S, out=TS)
+            np.matmul(ST, TS, out=A)
+            M[veh.m_index] += A_flat[veh.flat]
             # 2. velocity terms: Kirchhoff (incl. Munk) and Theta (0, Omega x v) = -Theta Jdot qdot.
-            xi = _S @ qv                      # (Omega, v)
+            xi = S @ qv                       # (Omega, v)
             om0, om1, om2, v0, v1, v2 = xi.tolist()
             pi0, pi1, pi2, p0, p1, p2 = (veh.theta @ xi).tolist()   # (Pi_f, P_f)
             w = (om1 * v2 - om2 * v1, om2 * v0 - om0 * v2, om0 * v1 - om1 * v0)
