@@ -117,17 +117,21 @@ def run_stability(args) -> int:
     params, K, speed = resolve(args)
     out = analyze(params, K, speed)
     if args.simulate:
-        from ._stability_sim import detectable_growth, simulate_tilts
+        from ._stability_sim import detectable_growth, simulate_tilts, verdict_label
         horizon = _finite("--horizon", args.horizon)
         if horizon <= 0:
             raise ValueError(f"--horizon must be positive [s], got {horizon!r}")
-        omega = max(abs(complex(*v)) for v in out["leaf_eigenvalues"])
+        freqs = [abs(complex(*v)) for v in out["leaf_eigenvalues"]]
+        omega = max(freqs)
         v = simulate_tilts(params, K[None, :], speed, horizon=horizon, omega_max=omega)
         out["nonlinear"] = {
-            "verdict": "departed" if v.departed[0] else "bounded",
+            "verdict": verdict_label(bool(v.departed[0]), v.horizon, min(freqs)),
             "criterion": f"from a {v.tilt0} rad tilt, departed if within {v.horizon:g} s the max tilt "
                          f"over the second half exceeds {v.growth_factor:g} x that over the first half, "
-                         f"or the tilt exceeds {v.tilt_limit:.4g} rad, or the mass leaves the hull",
+                         f"or the tilt exceeds {v.tilt_limit:.4g} rad, or the mass leaves the hull; "
+                         f"inconclusive if not departed and the horizon holds < 2 periods of the "
+                         f"slowest linear mode",
+            "slowest_period": 2 * np.pi / min(freqs),
             "max_tilt_rad": float(v.max_tilt[0]), "tilt_growth": float(v.growth[0]),
             "max_mass_radius": float(v.max_mass_radius[0]),
             "energy_drift": _num(v.energy_drift[0]), "dt": v.dt, "horizon": v.horizon,
@@ -187,6 +191,7 @@ def run_map(args) -> int:
         summary.update({
             "horizon": spec.horizon, "detectable_growth_rate": result.sigma_min,
             "bounded": count("nonlinear", "bounded"), "departed": count("nonlinear", "departed"),
+            "inconclusive": count("nonlinear", "inconclusive"),
             "bounded_and_spectral_stable": sum(1 for r in rows if r["nonlinear"] == "bounded" and r["spectral_stable"]),
             "departed_and_spectral_unstable": sum(
                 1 for r in rows if r["nonlinear"] == "departed" and not r["spectral_stable"]),

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._stability_sim import detectable_growth, simulate_tilts
+from ._stability_sim import detectable_growth, simulate_tilts, verdict_label
 from .params import VehicleParams
 from .stability import energy_casimir, setting, spectrum, theorem51_closed_form
 
@@ -25,7 +25,8 @@ __all__ = ["MapSpec", "MapResult", "compute_map", "write_csv", "write_png", "CSV
 CSV_COLUMNS = (
     "gamma_m", "k12_N_per_m", "k3_N_per_m", "speed_m_per_s", "gamma_over_crit", "k_over_k3",
     "theorem_stable", "sharp_stable", "certificate_paper", "certificate_level_set",
-    "certificate_leaf", "spectral_stable", "max_real_eig", "spectral_margin", "sigma_T",
+    "certificate_leaf", "spectral_stable", "max_real_eig", "spectral_margin",
+    "slowest_frequency", "sigma_T",
     "nonlinear", "max_tilt_rad", "tilt_growth", "max_mass_radius", "energy_drift",
 )
 
@@ -117,7 +118,8 @@ def compute_map(params: VehicleParams, speed: float, spec: MapSpec = MapSpec(), 
                 "sharp_stable": int(cf.sharp_stable), "certificate_paper": cert.paper,
                 "certificate_level_set": cert.level_set, "certificate_leaf": cert.leaf,
                 "spectral_stable": int(sp.stable), "max_real_eig": sp.max_real,
-                "spectral_margin": sp.margin, "sigma_T": max(sp.max_real, 0.0) * spec.horizon,
+                "spectral_margin": sp.margin,
+                "slowest_frequency": float(np.abs(sp.leaf_eigenvalues).min()), "sigma_T": max(sp.max_real, 0.0) * spec.horizon,
                 "nonlinear": "not_run", "max_tilt_rad": float("nan"), "tilt_growth": float("nan"),
                 "max_mass_radius": float("nan"), "energy_drift": float("nan"),
             })
@@ -130,7 +132,8 @@ def compute_map(params: VehicleParams, speed: float, spec: MapSpec = MapSpec(), 
                                  horizon=spec.horizon,
                                  omega_max=omega, progress=tick)
         for i, row in enumerate(rows):
-            row.update(nonlinear="departed" if verdict.departed[i] else "bounded",
+            row.update(nonlinear=verdict_label(bool(verdict.departed[i]), verdict.horizon,
+                                               row["slowest_frequency"]),
                        max_tilt_rad=float(verdict.max_tilt[i]),
                        tilt_growth=float(verdict.growth[i]),
                        max_mass_radius=float(verdict.max_mass_radius[i]),
@@ -208,9 +211,12 @@ def write_png(result: MapResult, path) -> None:
             label=rf"sharp energy-Casimir: $k/k_3 = \hat\gamma/(\hat\gamma-\rho)$, $\rho$={result.rho:.3f}")
     nl = np.array([r["nonlinear"] for r in result.rows]).reshape(g.shape)
     if np.any(nl != "not_run"):
-        b, d = nl == "bounded", nl == "departed"
+        b, d, q = nl == "bounded", nl == "departed", nl == "inconclusive"
         ax.plot(g[b], k[b], "o", ms=3, color="#1b5e20", label=f"nonlinear: bounded ({spec.horizon:g} s)")
         ax.plot(g[d], k[d], "x", ms=4, color="#b71c1c", label="nonlinear: departed")
+        if q.any():
+            ax.plot(g[q], k[q], "o", ms=5, mfc="none", color="#555555",
+                    label="nonlinear: inconclusive (< 2 slow periods)")
     ax.set_yscale("log")
     ax.set_xlim(spec.gamma_lo, spec.gamma_hi)
     ax.set_ylim(spec.k_lo, spec.k_hi)

@@ -6,7 +6,9 @@ Criterion (stated once, used everywhere): a run *departs* if, within the horizon
   (b) the long axis passes ``tilt_limit`` (pi/2: horizontal, no longer a descent); or
   (c) the point mass leaves the hull ellipsoid (sum (r_i / a_i)^2 > 1); or the state stops
       being finite.
-Otherwise it is *bounded*. (a) is what tells growth from a large but bounded oscillation: near the
+Otherwise it is *bounded* -- unless the horizon holds fewer than MIN_PERIODS (2) periods of the
+slowest linear mode (2 pi / min |lambda| from the spectrum), when it is *inconclusive*: near the
+boundary that mode becomes arbitrarily slow and T cannot tell a long swing from a departure. (a) is what tells growth from a large but bounded oscillation: near the
 stability boundary the slow tilt mode is soft and a linearly stable run can swing to 30-80 times
 its initial tilt (measured: docs/stability.md), so a fixed multiple of tilt0 is not a criterion.
 A linear mode growing like exp(sigma t) trips (a) once exp(sigma T / 2) > growth_factor:
@@ -30,9 +32,22 @@ from .dynamics import case1_rhs, hamiltonian1, reduced_of, state_to_case1
 from .integrate import rk4_batch
 from .params import VehicleParams
 
-__all__ = ["SimulationVerdict", "simulate_tilts", "detectable_growth", "TILT_AXIS_ANGLE"]
+__all__ = ["SimulationVerdict", "simulate_tilts", "detectable_growth", "verdict_label",
+           "TILT_AXIS_ANGLE", "MIN_PERIODS"]
 
 TILT_AXIS_ANGLE = np.deg2rad(30.0)  # tilt axis in the body (e1, e2) plane, from e1
+MIN_PERIODS = 2.0  # slowest-mode periods the horizon must hold for "bounded" to mean anything
+
+
+def verdict_label(departed: bool, horizon: float, slowest_frequency: float) -> str:
+    """'departed', 'bounded' or 'inconclusive' (horizon < MIN_PERIODS periods of the slowest mode).
+
+    slowest_frequency: min |lambda| [rad/s] over the nonzero linear spectrum at (9).
+    """
+    if departed:
+        return "departed"
+    periods = horizon * slowest_frequency / (2 * np.pi)
+    return "bounded" if periods >= MIN_PERIODS else "inconclusive"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -174,7 +174,8 @@ def casimir_multipliers(s: Setting, phi1: float = 0.0):
 
     The gradients of C1, C2, C3 are dependent at (9) (rank 2), so one multiplier is free: phi1
     is given and (Phi_2, Phi_3) solve grad H + sum Phi_a grad C_a = 0 by least squares.
-    Returns (phi (3,), residual): residual = |grad H_Phi| / |grad H|, round-off if (9) is a
+    Returns (phi (3,), residual): residual = |grad H_Phi| / (|grad H| + sum |Phi_a| |grad C_a|),
+    the cancellation relative to the size of the terms cancelling: round-off if (9) is a
     critical point of some H_Phi (it is: that is what makes (9) an equilibrium).
     """
     x = equilibrium_x1(s)
@@ -183,7 +184,8 @@ def casimir_multipliers(s: Setting, phi1: float = 0.0):
     rhs = -(gh + phi1 * dc[0])
     sol, *_ = np.linalg.lstsq(dc[1:].T, rhs, rcond=None)
     phi = np.array([phi1, sol[0], sol[1]])
-    residual = np.linalg.norm(gh + phi @ dc) / np.linalg.norm(gh)
+    size = np.linalg.norm(gh) + np.abs(phi) @ np.linalg.norm(dc, axis=1)
+    residual = np.linalg.norm(gh + phi @ dc) / size
     return phi, float(residual)
 
 
@@ -314,7 +316,8 @@ class Certificate:
     Each number is the smallest eigenvalue of the restricted form in scaled coordinates,
     relative to the largest entry (see :func:`_restricted`): > 0 means positive definite.
 
-    first_variation: |grad H_Phi| / |grad H| at (9) with the paper's Phi (round-off).
+    first_variation: |grad H_Phi| at (9) with the paper's Phi, relative to the terms that
+      cancel (see casimir_multipliers): round-off.
     paper: on ker dC (dim 13) with the paper's Phi (Phi_1 = 0: Phi linear in C2, C3);
       > 0 reproduces Theorem 5.1.
     level_set: on the tangent of the Casimir level set through (9) (dim 11), the best any
