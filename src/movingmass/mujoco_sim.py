@@ -183,12 +183,16 @@ def simulate_mujoco(params: VehicleParams | None, initial: State, t, control: Ca
     params: VehicleParams (None: defaults); initial: State at t[0]; t: (T,) increasing sample
     times whole multiples of dt apart; control: u(t, State) -> (3,) [N] body axes; dt [s] and
     integrator ("RK4", "Euler", "implicit", "implicitfast") set m.opt; hydro: backend of
-    :func:`movingmass.mjcf.build_spec`; control_mode: "stage" (u at every integrator stage) or
+    :func:`movingmass.mjcf.build_spec`, or "auto" (the C plugin if it loads, else the
+    callback; they agree to ~1e-11 m, tests/test_mujoco_mjcf.py); control_mode: "stage" (u at every integrator stage) or
     "hold" (u once per step); model: an already built/loaded model to use instead (checked
     against params); on_warning: "raise" (MujocoWarningError) or "ignore"; progress: optional
     callable(fraction in [0, 1]).
     """
     params = VehicleParams() if params is None else params
+    if hydro == "auto":
+        from ._plugin import default_backend
+        hydro = default_backend()
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode must be one of {CONTROL_MODES}, got {control_mode!r}")
     if on_warning not in ("raise", "ignore"):
