@@ -50,3 +50,14 @@ def test_malformed_scenario_is_a_clear_error_and_writes_nothing(tmp_path):
     assert proc.returncode == 2
     assert "scenario.vehicle.fluid_density" in proc.stderr and "Traceback" not in proc.stderr
     assert list(tmp_path.iterdir()) == [scen]
+
+
+def test_unknown_gl_backend_keeps_the_reference_usable_and_fails_mujoco_cleanly(tmp_path):
+    env = dict(__import__("os").environ, MUJOCO_GL="no-such-backend")
+    run = lambda *a: subprocess.run([sys.executable, "-m", "movingmass.cli", *a], env=env,  # noqa: E731
+                                    capture_output=True, text=True, timeout=300)
+    ok = run("simulate", "--t-final", "0.1", "--out", str(tmp_path / "r.npz"), "--json")
+    assert ok.returncode == 0, ok.stderr
+    bad = run("simulate", "--model", "mujoco", "--t-final", "0.1", "--out", str(tmp_path / "m.npz"))
+    assert bad.returncode == 2 and "MUJOCO_GL" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (tmp_path / "m.npz").exists()

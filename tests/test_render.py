@@ -95,11 +95,7 @@ def test_bad_output_and_size(tmp_path):
 
 
 @pytest.mark.parametrize("backend", [
-    pytest.param("no-such-backend", marks=pytest.mark.xfail(
-        strict=True, reason="movingmass/__init__.py imports mujoco (via _plugin), which raises on an "
-                            "unknown MUJOCO_GL before the CLI can report it; fix requested from the "
-                            "owner of __init__.py / cli.py (strict: passes -> remove this mark)")),
-    "glfw"])
+    "no-such-backend", "glfw"])
 def test_clear_error_without_gl_backend(tmp_path, backend):
     """No usable GL: a backend name MuJoCo does not know, or glfw with no display (DISPLAY
     removed): exit status 2 and a message saying why, no traceback, no file."""

@@ -3,15 +3,28 @@
 Woolsey & Leonard, "Moving Mass Control for Underwater Vehicles" (ACC 2002).
 """
 
+import os as _os
+
+# mujoco picks its OpenGL backend when first imported; EGL renders offscreen on CPU-only
+# machines (Mesa) and on GPUs alike. An explicit MUJOCO_GL is respected.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+
 from .control import damped_potential_shaping, equilibrium, potential_shaping, theorem51
 from .dynamics import State, case1_rhs, case2_rhs
 from .hydro import ellipsoid_added_inertia, shift_added_inertia
 from .params import VehicleParams
-from . import _plugin
 
-# Registers movingmass.hydrodynamics with MuJoCo; warns once and falls back to the callback
-# backend if the native library was not built.
-PLUGIN_AVAILABLE = _plugin.load()
+try:
+    from . import _plugin
+except RuntimeError as _exc:  # mujoco refuses to import with an unknown MUJOCO_GL
+    if "MUJOCO_GL" not in str(_exc):
+        raise
+    # The reference model needs no MuJoCo: keep it usable; MuJoCo users get mujoco's error.
+    PLUGIN_AVAILABLE = False
+else:
+    # Registers movingmass.hydrodynamics with MuJoCo; warns once and falls back to the
+    # callback backend if the native library was not built.
+    PLUGIN_AVAILABLE = _plugin.load()
 
 __version__ = "0.1.0"
 

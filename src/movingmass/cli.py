@@ -29,10 +29,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+GL_HELP = ("MuJoCo needs an OpenGL backend it knows: MUJOCO_GL=egl (Mesa's EGL works without a "
+           "GPU), osmesa or glfw")
+
+
+def _is_gl_error(exc: BaseException) -> bool:
+    """mujoco refuses to be imported at all when MUJOCO_GL names no backend it knows."""
+    return isinstance(exc, RuntimeError) and "MUJOCO_GL" in str(exc)
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        parser = build_parser()
+    except RuntimeError as exc:
+        if not _is_gl_error(exc):
+            raise
+        print(f"movingmass: error: {exc}. {GL_HELP}", file=sys.stderr)
+        return 2
+    args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except RuntimeError as exc:
+        if not _is_gl_error(exc):
+            raise
+        print(f"movingmass {args.command}: error: {exc}. {GL_HELP}", file=sys.stderr)
+        return 2
     except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         print(f"movingmass {args.command}: error: {exc}", file=sys.stderr)
         return 2
