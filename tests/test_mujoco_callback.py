@@ -1,7 +1,5 @@
 """The process-global passive callback: scoping, chaining, install/uninstall, several vehicles."""
 
-import warnings
-
 import mujoco
 import numpy as np
 import pytest
@@ -9,7 +7,6 @@ import pytest
 from movingmass import callback, mjcf
 from movingmass.dynamics import State
 from movingmass.mujoco_sim import get_state, set_state, simulate_mujoco, vehicle_layout
-from movingmass.params import VehicleParams
 from movingmass.scenario import default_scenario
 
 PENDULUM = """<mujoco><option timestep="0.002"/><worldbody><body pos="0 0 1">

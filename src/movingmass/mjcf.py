@@ -301,9 +301,9 @@ def build_multi_spec(vehicles: Sequence[tuple], hydro: str = "callback", **kwarg
     + "hull". The keyframes of the single-vehicle template are dropped.
     """
     _check_backend(hydro)
-    if hydro == "plugin":
-        raise ValueError("build_multi_spec: hydro='plugin' is not supported (one instance per hull "
-                         "would need renaming); use 'callback'")
+    if hydro not in ("callback", "none"):
+        raise ValueError(f"build_multi_spec supports hydro='callback' or 'none', got {hydro!r} "
+                         f"(plugin instances and the fluid model's post-compile fix are per vehicle)")
     if not vehicles:
         raise ValueError("build_multi_spec needs at least one vehicle")
     parent = mujoco.MjSpec()
