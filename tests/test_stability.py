@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from movingmass import VehicleParams
+from movingmass._stability_check import random_setting
 from movingmass.dynamics import casimirs1, poisson1
 from movingmass.stability import (EPS, casimir_gradients, casimir_hessians, casimir_multipliers, closed_loop_gradient,
                                   closed_loop_hessian, energy_casimir, equilibrium_x1, gains_for,
@@ -27,19 +28,8 @@ def section5(gamma=0.3, k12=(1500.0, 1500.0), speed=0.5, params=P0):
 
 @st.composite
 def section5_settings(draw):
-    """Random Section 5 settings: axisymmetric hull (prolate or oblate), r_g = 0, any speed/gains."""
-    seed = draw(st.integers(0, 2**32 - 1))
-    rng = np.random.default_rng(seed)
-    a1 = rng.uniform(0.05, 0.5)
-    aspect = np.exp(rng.uniform(np.log(0.2), np.log(10.0)))
-    rho, grav = rng.uniform(500.0, 2000.0), rng.uniform(1.0, 20.0)
-    m = rho * 4.0 / 3.0 * np.pi * a1 ** 3 * aspect
-    p = VehicleParams(semi_axes=(a1, a1, a1 * aspect), fluid_density=rho, gravity=grav,
-                      moving_mass=m * rng.uniform(0.02, 0.5))
-    speed = rng.uniform(-2.0, 2.0) * np.sqrt(grav * a1 * aspect)
-    gamma = rng.uniform(0.02, 0.9) * a1 * aspect
-    k12 = p.moving_mass * grav / gamma * np.exp(rng.uniform(-1.0, 3.0, 2))
-    return setting(p, gains_for(p, gamma, k12), speed)
+    """Random Section 5 settings (movingmass._stability_check.random_setting's distribution)."""
+    return random_setting(np.random.default_rng(draw(st.integers(0, 2**32 - 1))))
 
 
 # ----- linearization -----------------------------------------------------------------------

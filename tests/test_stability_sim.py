@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from movingmass import VehicleParams
-from movingmass._stability_sim import (_initial_states, detectable_growth, simulate_tilts,
-                                       verdict_label)
+from movingmass._stability_sim import (_initial_states, detectable_growth, simulate_tilt_mujoco,
+                                       simulate_tilts, verdict_label)
 from movingmass.control import potential_shaping
 from movingmass.dynamics import case1_rhs, reduced_of
 from movingmass.integrate import reference, rk4_batch
@@ -49,6 +49,20 @@ def test_rk4_tilt_run_matches_dop853_within_its_richardson_error():
     # reference's tolerance (1e-12 relative on states of size 1).
     richardson = 16 / 15 * np.abs(tilt(coarse) - tilt(fine)).max()
     assert err <= 2 * richardson + 1e-10
+
+
+def test_mujoco_model_gives_the_same_tilt_history():
+    # Independent implementation (MuJoCo's RK4 on qpos/qvel, hydro callback) vs the batch RK4 on
+    # momenta, same step: both are 4th order with errors (w dt)^4 ~ 2e-5 relative at most here,
+    # far below the verdict's scale; the MuJoCo tests check the convergence itself.
+    for k12, departs in (((600.0, 600.0), False), ((400.0, 400.0), True)):
+        K = _gains(0.3, k12)
+        mj = simulate_tilt_mujoco(P0, K, 0.5, horizon=6.0, dt=0.01)
+        rk = simulate_tilts(P0, K[None], 0.5, horizon=6.0, dt=0.01)
+        assert abs(mj.max_tilt[0] / rk.max_tilt[0] - 1) < 1e-4
+    # ... and the verdict over a horizon long enough for the unstable mode (sigma = 0.26 1/s).
+    mj = simulate_tilt_mujoco(P0, _gains(0.3, (400.0, 400.0)), 0.5, horizon=20.0, dt=0.01)
+    assert mj.departed[0]
 
 
 def test_labels_and_resolution():

@@ -29,6 +29,8 @@ def register(sub) -> None:
     p.add_argument("--k", type=float, nargs=2, metavar=("K1", "K2"), help="lateral gains k1 k2 [N/m]")
     p.add_argument("--simulate", action="store_true", help="also run the nonlinear tilt test (batch RK4)")
     p.add_argument("--horizon", type=float, default=200.0, help="nonlinear horizon [s] (default 200)")
+    p.add_argument("--model", choices=("rk4", "mujoco"), default="rk4",
+                   help="nonlinear model: rk4 (batch RK4 on equations (2)) or mujoco (the MuJoCo model)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=run_stability)
 
@@ -117,15 +119,22 @@ def run_stability(args) -> int:
     params, K, speed = resolve(args)
     out = analyze(params, K, speed)
     if args.simulate:
-        from ._stability_sim import detectable_growth, simulate_tilts, verdict_label
+        from ._stability_sim import (detectable_growth, simulate_tilt_mujoco, simulate_tilts,
+                                     verdict_label)
         horizon = _finite("--horizon", args.horizon)
         if horizon <= 0:
             raise ValueError(f"--horizon must be positive [s], got {horizon!r}")
         freqs = [abs(complex(*v)) for v in out["leaf_eigenvalues"]]
         omega = max(freqs)
-        v = simulate_tilts(params, K[None, :], speed, horizon=horizon, omega_max=omega)
+        if args.model == "mujoco":
+            # RK4 in MuJoCo at a step within the same w dt <= 0.2 bound, rounded to divide 0.05 s.
+            dt = 0.05 / int(np.ceil(0.05 * omega / 0.2))
+            v = simulate_tilt_mujoco(params, K, speed, horizon=horizon, dt=dt)
+        else:
+            v = simulate_tilts(params, K[None, :], speed, horizon=horizon, omega_max=omega)
         out["nonlinear"] = {
             "verdict": verdict_label(bool(v.departed[0]), v.horizon, min(freqs)),
+            "model": args.model,
             "criterion": f"from a {v.tilt0} rad tilt, departed if within {v.horizon:g} s the max tilt "
                          f"over the second half exceeds {v.growth_factor:g} x that over the first half, "
                          f"or the tilt exceeds {v.tilt_limit:.4g} rad, or the mass leaves the hull; "

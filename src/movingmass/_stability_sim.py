@@ -28,11 +28,11 @@ import numpy as np
 
 from ._linalg import normalize, quat_mul
 from .control import equilibrium, potential_shaping
-from .dynamics import case1_rhs, hamiltonian1, reduced_of, state_to_case1
+from .dynamics import State, case1_rhs, gamma_of, hamiltonian1, reduced_of, state_to_case1
 from .integrate import rk4_batch
 from .params import VehicleParams
 
-__all__ = ["SimulationVerdict", "simulate_tilts", "detectable_growth", "verdict_label",
+__all__ = ["SimulationVerdict", "simulate_tilts", "simulate_tilt_mujoco", "detectable_growth", "verdict_label",
            "TILT_AXIS_ANGLE", "MIN_PERIODS"]
 
 TILT_AXIS_ANGLE = np.deg2rad(30.0)  # tilt axis in the body (e1, e2) plane, from e1
@@ -79,17 +79,18 @@ def detectable_growth(horizon: float, growth_factor: float = 2.0) -> float:
     return float(2.0 * np.log(growth_factor) / horizon)
 
 
-def _initial_states(params: VehicleParams, K: np.ndarray, speed: float, tilt0: float) -> np.ndarray:
-    arrays = params.arrays()
-    rows = []
+def _initial_state(params: VehicleParams, k: np.ndarray, speed: float, tilt0: float) -> State:
+    """Equilibrium (9) for gains k (3,), the hull tilted by tilt0 about the fixed body axis."""
     axis = np.array([np.cos(TILT_AXIS_ANGLE), np.sin(TILT_AXIS_ANGLE), 0.0])
     dq = np.r_[np.cos(tilt0 / 2), np.sin(tilt0 / 2) * axis]
-    for k in K:
-        eq = equilibrium(params, k, speed)
-        # Right-multiplying rotates about a body axis: the hull tilts by tilt0 off the vertical.
-        tilted = eq._replace(quaternion=normalize(quat_mul(eq.quaternion, dq)))
-        rows.append(state_to_case1(tilted, arrays))
-    return np.array(rows)
+    eq = equilibrium(params, k, speed)
+    # Right-multiplying rotates about a body axis: the hull tilts by tilt0 off the vertical.
+    return eq._replace(quaternion=normalize(quat_mul(eq.quaternion, dq)))
+
+
+def _initial_states(params: VehicleParams, K: np.ndarray, speed: float, tilt0: float) -> np.ndarray:
+    arrays = params.arrays()
+    return np.array([state_to_case1(_initial_state(params, k, speed, tilt0), arrays) for k in K])
 
 
 def _closed_loop_energy(y: np.ndarray, arrays, K: np.ndarray) -> np.ndarray:
@@ -98,10 +99,39 @@ def _closed_loop_energy(y: np.ndarray, arrays, K: np.ndarray) -> np.ndarray:
     return hamiltonian1(x, arrays) + 0.5 * np.sum(K * r * r, -1)
 
 
+def _check_criterion(tilt0, tilt_limit, growth_factor, horizon, sample) -> None:
+    for name, val in (("tilt0", tilt0), ("tilt_limit", tilt_limit), ("horizon", horizon),
+                      ("sample", sample), ("growth_factor", growth_factor)):
+        if not np.isfinite(val) or val <= 0:
+            raise ValueError(f"{name} must be positive and finite, got {val!r}")
+    if not tilt0 < tilt_limit <= np.pi:
+        raise ValueError(f"need tilt0 < tilt_limit <= pi, got tilt0={tilt0!r}, tilt_limit={tilt_limit!r}")
+    if growth_factor <= 1:
+        raise ValueError(f"growth_factor must exceed 1, got {growth_factor!r}")
+
+
+def _classify(tilt: np.ndarray, rad: np.ndarray, tilt0: float, tilt_limit: float, growth_factor: float):
+    """The criterion of the module docstring on sampled tilt and mass radius, both (T, N).
+
+    Non-finite samples count as a departure (tilt pi, radius inf). Returns (departed, max_tilt,
+    growth, max_radius), each (N,).
+    """
+    tilt = np.where(np.isfinite(tilt), tilt, np.pi)
+    rad = np.where(np.isfinite(rad), rad, np.inf)
+    n = tilt.shape[0]
+    late = 2 * (np.arange(n) + 1) > n  # samples (at t = sample, 2 sample, ...) in [T/2, T]
+    first = np.maximum(tilt[~late].max(0) if (~late).any() else 0.0, tilt0)
+    growth = tilt[late].max(0) / first
+    max_tilt, max_rad = tilt.max(0), rad.max(0)
+    departed = (growth > growth_factor) | (max_tilt > tilt_limit) | (max_rad > 1.0)
+    return departed, max_tilt, growth, max_rad
+
+
 def simulate_tilts(params: VehicleParams, K, speed: float, *, tilt0: float = 0.005,
-                   tilt_limit: float = np.pi / 2, growth_factor: float = 2.0, horizon: float = 200.0, dt: float | None = None,
-                   omega_max: float | None = None, sample: float = 0.05, progress=None) -> SimulationVerdict:
-    """Integrate N closed loops (gains K (N, 3) [N/m]) from a tilt of tilt0 [rad] off (9).
+                   tilt_limit: float = np.pi / 2, growth_factor: float = 2.0, horizon: float = 200.0,
+                   dt: float | None = None, omega_max: float | None = None, sample: float = 0.05,
+                   progress=None) -> SimulationVerdict:
+    """Integrate N closed loops (gains K (N, 3) [N/m]) from a tilt of tilt0 [rad] off (9), RK4.
 
     dt: RK4 step [s]; default 0.2 / omega_max (omega_max [rad/s]: the fastest linear frequency
     in the batch, e.g. max |lambda| from movingmass.stability.spectrum; required if dt is None).
@@ -112,14 +142,7 @@ def simulate_tilts(params: VehicleParams, K, speed: float, *, tilt0: float = 0.0
     K = np.atleast_2d(np.asarray(K, dtype=float))
     if K.ndim != 2 or K.shape[1] != 3 or not np.all(np.isfinite(K)) or np.any(K <= 0):
         raise ValueError(f"controller.K must be positive finite gains of shape (N, 3), got shape {K.shape}")
-    for name, val in (("tilt0", tilt0), ("tilt_limit", tilt_limit), ("horizon", horizon),
-                      ("sample", sample), ("growth_factor", growth_factor)):
-        if not np.isfinite(val) or val <= 0:
-            raise ValueError(f"{name} must be positive and finite, got {val!r}")
-    if not tilt0 < tilt_limit <= np.pi:
-        raise ValueError(f"need tilt0 < tilt_limit <= pi, got tilt0={tilt0!r}, tilt_limit={tilt_limit!r}")
-    if growth_factor <= 1:
-        raise ValueError(f"growth_factor must exceed 1, got {growth_factor!r}")
+    _check_criterion(tilt0, tilt_limit, growth_factor, horizon, sample)
     if dt is None:
         if omega_max is None or not np.isfinite(omega_max) or omega_max <= 0:
             raise ValueError("simulate_tilts needs dt or a positive omega_max")
@@ -134,38 +157,29 @@ def simulate_tilts(params: VehicleParams, K, speed: float, *, tilt0: float = 0.0
     substeps = max(1, int(np.ceil(sample / dt)))
     n_samples = max(1, int(np.ceil(horizon / sample)))
     control = potential_shaping(K)
-    semi = params.semi_axes
-    max_tilt = np.zeros(len(K))
-    half_max = np.zeros((2, len(K)))  # max tilt over [0, T/2) and [T/2, T]
-    max_rad = np.zeros(len(K))
-    departed = np.zeros(len(K), dtype=bool)
-    chunk = 50
-    done = 0
-    t0 = 0.0
-    while done < n_samples:
-        m = min(chunk, n_samples - done)
-        t = t0 + sample * np.arange(m + 1)
-        traj = rk4_batch(case1_rhs, y, t, arrays, control, substeps=substeps)[1:]
-        x = reduced_of(traj)
-        tilt = np.arccos(np.clip(x[..., 8], -1.0, 1.0))
-        rad = np.sqrt(np.sum((x[..., 9:12] / semi) ** 2, -1))
-        finite = np.all(np.isfinite(traj), axis=(0, 2))
-        tilt = np.where(np.isfinite(tilt), tilt, np.pi)
-        late = (done + 1 + np.arange(m)) * 2 > n_samples  # sample index in the second half
-        for h, mask in ((0, ~late), (1, late)):
-            if mask.any():
-                half_max[h] = np.fmax(half_max[h], tilt[mask].max(0))
-        max_tilt = np.fmax(max_tilt, tilt.max(0))
-        max_rad = np.fmax(max_rad, np.nanmax(np.where(np.isfinite(rad), rad, np.inf), 0))
-        departed |= (max_tilt > tilt_limit) | (max_rad > 1.0) | ~finite
-        y = np.where(np.isfinite(traj[-1]), traj[-1], 0.0)
-        y[:, 3] = np.where(np.all(np.isfinite(traj[-1]), -1), y[:, 3], 1.0)  # keep q valid
-        t0 = t[-1]
-        done += m
-        if progress is not None:
-            progress(m)
-    growth = half_max[1] / np.maximum(half_max[0], tilt0)
-    departed |= growth > growth_factor
+    tilts, rads = [], []
+    broken = np.zeros(len(K), dtype=bool)
+    chunk, done, t0 = 50, 0, 0.0  # chunks keep memory at (50, N, 19) whatever the horizon
+    with np.errstate(all="ignore"):  # a departed run may overflow; the criterion catches it
+        while done < n_samples:
+            m = min(chunk, n_samples - done)
+            t = t0 + sample * np.arange(m + 1)
+            traj = rk4_batch(case1_rhs, y, t, arrays, control, substeps=substeps)[1:]
+            x = reduced_of(traj)
+            tilt = np.arccos(np.clip(x[..., 8], -1.0, 1.0))
+            tilt[:, broken] = np.nan  # a run that overflowed stays departed
+            tilts.append(tilt)
+            rads.append(np.sqrt(np.sum((x[..., 9:12] / params.semi_axes) ** 2, -1)))
+            y = traj[-1].copy()
+            bad = ~np.all(np.isfinite(y), -1)
+            broken |= bad
+            y[bad] = x_e[bad]  # rk4_batch needs finite states; the run is already lost
+            t0, done = t[-1], done + m
+            if progress is not None:
+                progress(m)
+    departed, max_tilt, growth, max_rad = _classify(np.concatenate(tilts), np.concatenate(rads),
+                                                    tilt0, tilt_limit, growth_factor)
+    departed |= broken
     drift = np.abs(_closed_loop_energy(y, arrays, K) - e0) / pert
     drift = np.where(departed, np.nan, drift)
     return SimulationVerdict(departed=departed, max_tilt=max_tilt, growth=growth, max_mass_radius=max_rad,
@@ -173,3 +187,37 @@ def simulate_tilts(params: VehicleParams, K, speed: float, *, tilt0: float = 0.0
                              tilt0=float(tilt0), tilt_limit=float(tilt_limit),
                              growth_factor=float(growth_factor))
 
+
+def simulate_tilt_mujoco(params: VehicleParams, k, speed: float, *, tilt0: float = 0.005,
+                         tilt_limit: float = np.pi / 2, growth_factor: float = 2.0,
+                         horizon: float = 200.0, dt: float = 0.005, sample: float = 0.05,
+                         progress=None) -> SimulationVerdict:
+    """The same tilt test for one gain vector k (3,) in the project's MuJoCo model (RK4 at dt,
+    controller at every stage), an independent implementation of the same mechanics."""
+    from .mujoco_sim import simulate_mujoco
+
+    k = np.asarray(k, dtype=float)
+    if k.shape != (3,) or not np.all(np.isfinite(k)) or np.any(k <= 0):
+        raise ValueError(f"controller.K must be three positive finite gains, got {k!r}")
+    _check_criterion(tilt0, tilt_limit, growth_factor, horizon, sample)
+    per = int(round(sample / dt))
+    if per < 1 or abs(per * dt - sample) > 1e-9 * sample:
+        raise ValueError(f"sample ({sample}) must be a whole number of steps dt ({dt})")
+    n_samples = max(1, int(np.ceil(horizon / sample)))
+    t = sample * np.arange(n_samples + 1)
+    init = _initial_state(params, k, speed, tilt0)
+    states = simulate_mujoco(params, init, t, potential_shaping(k), dt=dt, slider_limits=False,
+                             progress=progress)
+    tilt = np.arccos(np.clip(gamma_of(states.quaternion)[1:, 2], -1.0, 1.0))[:, None]
+    rad = np.sqrt(np.sum((states.mass_position[1:] / params.semi_axes) ** 2, -1))[:, None]
+    departed, max_tilt, growth, max_rad = _classify(tilt, rad, tilt0, tilt_limit, growth_factor)
+    arrays = params.arrays()
+    y0 = state_to_case1(init, arrays)
+    y_end = state_to_case1(State(*(f[-1] for f in states)), arrays)
+    x_e = state_to_case1(equilibrium(params, k, speed), arrays)
+    e0 = _closed_loop_energy(y0, arrays, k)
+    drift = abs(_closed_loop_energy(y_end, arrays, k) - e0) / (e0 - _closed_loop_energy(x_e, arrays, k))
+    return SimulationVerdict(departed=departed, max_tilt=max_tilt, growth=growth, max_mass_radius=max_rad,
+                             energy_drift=np.where(departed, np.nan, drift), horizon=float(t[-1]),
+                             dt=float(dt), tilt0=float(tilt0), tilt_limit=float(tilt_limit),
+                             growth_factor=float(growth_factor))
