@@ -8,8 +8,8 @@
 
   The hydrodynamics (added inertia in the mass matrix, Kirchhoff/Munk velocity terms, buoyancy) is
   NOT MuJoCo's: it comes from movingmass.callback (mjcb_passive), which acts on models carrying
-  the custom numeric "movingmass_hydro:hull" below. Without the callback this model sinks
-  nowhere and floats nowhere: it falls under gravity as a rigid body in vacuum.
+  the custom numeric "movingmass_hydro:hull" below. Without the callback installed there is no
+  fluid at all: the two bodies fall under gravity as in vacuum.
 -->
 <mujoco model="movingmass">
   <compiler angle="radian" autolimits="true"/>

@@ -16,17 +16,21 @@ def register(sub) -> None:
                     f"quantity. Exit status 1 if a bound is exceeded ({BOUNDS}; RK4's error ratio "
                     f"for dt/2 within {RATIO_BOUNDS}).")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
+    p.add_argument("--hydro", choices=("callback", "plugin", "auto"), default="callback",
+                   help="hydrodynamics backend of the MuJoCo model (default: the Python callback; "
+                        "plugin: the native plugin; auto: the plugin if it loads)")
     p.set_defaults(func=run)
 
 
 def _table(report: dict) -> str:
     units = {"position": "m", "orientation": "rad", "mass_position": "m", "velocity": "m/s",
              "angular_velocity": "rad/s", "mass_velocity": "m/s"}
-    head = f"{'case':<16}" + "".join(f"{q + ' [' + units[q] + ']':>24}" for q in QUANTITIES) + "  result"
-    lines = [head]
+    head = f"{'case':<16}" + "".join(f"{q + ' [' + units[q] + ']':>26}" for q in QUANTITIES) + "  result"
+    lines = [f"MuJoCo (RK4, dt = {report['dt']} s, hydro = {report['hydro']}) vs the reference, "
+             f"{report['t_final']:g} s per case", head]
     for name, res in report["cases"].items():
         errs = res["max_errors"]
-        lines.append(f"{name:<16}" + "".join(f"{errs[q]:>24.3e}" for q in QUANTITIES)
+        lines.append(f"{name:<16}" + "".join(f"{errs[q]:>26.3e}" for q in QUANTITIES)
                      + ("  ok" if res["passed"] else "  FAILED"))
     conv = report["convergence"]
     ratios = ", ".join(f"{k} {v:.2f}" for k, v in conv["ratio"].items())
@@ -38,6 +42,6 @@ def _table(report: dict) -> str:
 
 
 def run(args) -> int:
-    report = validate(progress=not args.json and sys.stderr.isatty())
+    report = validate(progress=not args.json and sys.stderr.isatty(), hydro=args.hydro)
     print(json.dumps(report, indent=2) if args.json else _table(report))
     return 0 if report["passed"] else 1

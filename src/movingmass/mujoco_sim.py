@@ -186,7 +186,7 @@ def simulate_mujoco(params: VehicleParams | None, initial: State, t, control: Ca
     :func:`movingmass.mjcf.build_spec`, or "auto" (the C plugin if it loads, else the
     callback; they agree to ~1e-11 m, tests/test_mujoco_mjcf.py); control_mode: "stage" (u at every integrator stage) or
     "hold" (u once per step); model: an already built/loaded model to use instead (checked
-    against params); on_warning: "raise" (MujocoWarningError) or "ignore"; progress: optional
+    against params; its opt.timestep and opt.integrator are set to dt and integrator); on_warning: "raise" (MujocoWarningError) or "ignore"; progress: optional
     callable(fraction in [0, 1]).
     """
     params = VehicleParams() if params is None else params

@@ -130,9 +130,16 @@ def run_case(case: Case, dt: float = 1e-3, integrator: str = "RK4", hydro: str =
                            integrator=integrator, hydro=hydro, **kwargs)
 
 
-def validate(progress: bool = False) -> dict:
-    """Run every case (RK4 at 1 ms and 0.5 ms); returns a JSON-ready report with ``passed``."""
-    report = {"bounds": BOUNDS, "dt": 1e-3, "integrator": "RK4", "t_final": T_FINAL, "cases": {}}
+def validate(progress: bool = False, hydro: str = "callback") -> dict:
+    """Run every case (RK4 at 1 ms and 0.5 ms); returns a JSON-ready report with ``passed``.
+
+    hydro: the MuJoCo model's backend ("callback", "plugin" or "auto", see simulate_mujoco).
+    """
+    if hydro == "auto":
+        from ._plugin import default_backend
+        hydro = default_backend()
+    report = {"bounds": BOUNDS, "dt": 1e-3, "integrator": "RK4", "hydro": hydro, "t_final": T_FINAL,
+              "cases": {}}
     todo = cases()
     bar = None
     if progress:
@@ -144,7 +151,7 @@ def validate(progress: bool = False) -> dict:
         t0 = time.perf_counter()
         ref = run_reference(case)
         t1 = time.perf_counter()
-        mj = run_case(case)
+        mj = run_case(case, hydro=hydro)
         t2 = time.perf_counter()
         errs = max_errors(ref, mj)
         ok = all(errs[k] <= b for k, b in BOUNDS.items())
@@ -157,7 +164,7 @@ def validate(progress: bool = False) -> dict:
         if bar is not None:
             bar.update()
     # Convergence: RK4's global error falls 2^4 = 16x when dt halves.
-    half = max_errors(ref0, run_case(case0, dt=5e-4))
+    half = max_errors(ref0, run_case(case0, dt=5e-4, hydro=hydro))
     ratios = {k: err0[k] / half[k] for k in BOUNDS}
     lo, hi = RATIO_BOUNDS
     conv_ok = all(lo < ratios[k] < hi for k in ("position", "mass_position"))
