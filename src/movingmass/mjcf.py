@@ -161,6 +161,15 @@ def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slide
         mass_geom = spec.geom(MASS)
         mass_geom.fluid_ellipsoid = 1.0
         mass_geom.fluid_coefs = [0.0, 0.0, 0.0, 0.0, 0.0]
+    elif hydro == "plugin":
+        # A spec built in code must activate the plugin before compiling (MJCF's <extension>
+        # does it for XML); without it the compiler says "unrecognized plugin".
+        instance = f"{HULL}_hydro"
+        spec.activate_plugin(PLUGIN_NAME)
+        plugin = spec.add_plugin(name=instance, plugin_name=PLUGIN_NAME, active=True)
+        plugin.config = plugin_config(params)
+        hull.plugin.name = instance
+        hull.plugin.active = True
 
 
 def _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator) -> None:
@@ -193,7 +202,7 @@ def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, 
         raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
     _check_backend(hydro)
     if hydro == "plugin":
-        _ensure_plugin()  # the spec resolves the plugin by name when it is added
+        _ensure_plugin()  # the library must be registered before the spec activates it
     path = SCENE_XML if scene else MODEL_XML
     if not path.is_file():
         raise FileNotFoundError(f"model template not found: {path}")
@@ -201,11 +210,6 @@ def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, 
     if timestep is not None and (not np.isfinite(timestep) or timestep <= 0):
         raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
     _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator)
-    if hydro == "plugin":
-        # MJCF text round trip (see _with_plugin); to_xml prints 6 significant digits, so every
-        # number is patched again.
-        spec = _with_plugin(spec, params)
-        _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator)
     key = spec.key("home")
     if key is not None:
         qpos, qvel, ctrl = _home(params)
@@ -214,28 +218,6 @@ def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, 
         key.qvel = np.concatenate([qvel, np.asarray(key.qvel)[qvel.size:]]) if len(key.qvel) > qvel.size else qvel
         key.ctrl = ctrl
     return spec
-
-
-def _with_plugin(spec: mujoco.MjSpec, params: VehicleParams) -> mujoco.MjSpec:
-    """The spec with the plugin instance on the hull, through MJCF text: MjSpec.add_plugin in
-    the Python bindings of MuJoCo 4.0.1 leaves the plugin unresolved ("unrecognized plugin")
-    while the XML parser resolves it."""
-    import re
-    from xml.sax.saxutils import quoteattr
-
-    xml = spec.to_xml()
-    instance = f"{HULL}_hydro"
-    config = "".join(f"<config key={quoteattr(k)} value={quoteattr(v)}/>"
-                     for k, v in plugin_config(params).items())
-    extension = (f'<extension><plugin plugin="{PLUGIN_NAME}"><instance name="{instance}">'
-                 f"{config}</instance></plugin></extension>")
-    head = re.search(r"<mujoco[^>]*>", xml)
-    body = re.search(rf'<body\s+name="{HULL}"[^>]*>', xml)
-    if head is None or body is None:
-        raise ValueError(f"cannot place the plugin: no <mujoco> or <body name={HULL!r}> in the model")
-    xml = (xml[:head.end()] + extension + xml[head.end():body.end()]
-           + f'<plugin instance="{instance}"/>' + xml[body.end():])
-    return mujoco.MjSpec.from_string(xml)
 
 
 INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
