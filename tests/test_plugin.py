@@ -326,6 +326,32 @@ def test_buoyancy_follows_the_gravity_flag():
         np.testing.assert_allclose(d.qfrc_passive[2], want, rtol=ROUND_OFF, atol=0)
 
 
+def test_callback_twin_follows_the_gravity_flag_and_live_gravity():
+    """The callback reads gravity each step like the plugin: both drop buoyancy with gravity
+    disabled and follow a changed opt.gravity without recompiling."""
+    callback = pytest.importorskip("movingmass.callback")
+    p = CASES["offset"]
+    off = '<option><flag gravity="disable"/></option><extension>'
+    for xml_p, xml_c in ((model_xml([vehicle(p)]), model_xml([vehicle(p, hydro="callback")])),):
+        for variant in ("enable", "disable", "changed"):
+            src_p, src_c = xml_p, xml_c
+            if variant == "disable":
+                src_p = src_p.replace("<extension>", off, 1)
+                src_c = src_c.replace("<extension>", off, 1) if "<extension>" in src_c else \
+                    src_c.replace("<worldbody>", '<option><flag gravity="disable"/></option><worldbody>', 1)
+            mp, mc = compile_xml(src_p), compile_xml(src_c)
+            if variant == "changed":
+                mp.opt.gravity[:] = mc.opt.gravity[:] = (0.5, 0.0, -3.0)
+            dp, dc = mujoco.MjData(mp), mujoco.MjData(mc)
+            random_state(mp, dp, np.random.default_rng(2))
+            dc.qpos[:], dc.qvel[:] = dp.qpos, dp.qvel
+            with callback.installed():
+                mujoco.mj_forward(mp, dp)
+                mujoco.mj_forward(mc, dc)
+            np.testing.assert_allclose(dp.qfrc_passive, dc.qfrc_passive, rtol=0,
+                                       atol=ROUND_OFF * np.abs(dc.qfrc_passive).max(), err_msg=variant)
+
+
 # ----- several vehicles, idempotency, copies, threads ---------------------------------------
 
 def test_two_vehicles_in_one_model():

@@ -62,7 +62,8 @@ class VehicleHydro(NamedTuple):
     """Parsed hydrodynamics of one hull body (built once per model, see :func:`hydro_vehicles`).
 
     body: body id; dof: address of its free joint's 6 dofs; theta: (6, 6); theta_v: (6, 3)
-    = theta[:, 3:]; buoyancy: (3,) world force -rho V gravity [N]; centre: (3,) [m];
+    = theta[:, 3:]; displaced: rho V [kg] (buoyancy is -rho V opt.gravity, read each step
+    like the plugin, and off with gravity disabled); centre: (3,) [m];
     m_index: (21,) addresses in mjData.M of the lower triangle of the 6x6 dof block, in the
     order of (rows, cols); rows, cols: (21,) the (i, j), i >= j, within the block; flat = 6 rows + cols;
     has_theta, has_centre: whether Theta, c are non-zero; centre_list: c as floats.
@@ -73,7 +74,7 @@ class VehicleHydro(NamedTuple):
     dof: int
     theta: np.ndarray
     theta_v: np.ndarray
-    buoyancy: np.ndarray
+    displaced: float
     centre: np.ndarray
     m_index: np.ndarray
     rows: np.ndarray
@@ -103,7 +104,6 @@ def _m_index(m: mujoco.MjModel, dof: int):
 
 def _parse(m: mujoco.MjModel) -> tuple[VehicleHydro, ...]:
     vehicles = []
-    gravity = np.array(m.opt.gravity, dtype=float)
     for i in range(m.nnumeric):
         name = m.numeric(i).name
         if not name.startswith(NUMERIC_PREFIX):
@@ -130,7 +130,7 @@ def _parse(m: mujoco.MjModel) -> tuple[VehicleHydro, ...]:
         index, rows, cols = _m_index(m, dof)
         vehicles.append(VehicleHydro(
             name=body_name, body=body, dof=dof, theta=theta, theta_v=np.ascontiguousarray(theta[:, 3:]),
-            buoyancy=-rho * volume * gravity, centre=centre, m_index=index, rows=rows, cols=cols,
+            displaced=rho * volume, centre=centre, m_index=index, rows=rows, cols=cols,
             flat=rows * 6 + cols, has_theta=bool(np.any(theta != 0.0)),
             has_centre=bool(np.any(centre != 0.0)), centre_list=centre.tolist()))
     return tuple(vehicles)
@@ -179,6 +179,9 @@ _DATA = ModelCache(_views)
 
 
 def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
+    # Buoyancy is the fluid's reaction to gravity: like the weights, it goes when gravity is off.
+    gravity_on = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+    gravity = np.array(m.opt.gravity) if gravity_on else None
     need_factor = any(veh.has_theta for veh in vehicles)
     if need_factor:
         mujoco.mj_makeM(m, d)   # rebuild M from the CRB: the passive stage becomes idempotent
@@ -206,7 +209,9 @@ def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
             frc[a:a + 3] += R @ f
             frc[a + 3:a + 6] += tau
         # 3. buoyancy at the centre of buoyancy.
-        fb = veh.buoyancy
+        if gravity is None:
+            continue
+        fb = -veh.displaced * gravity
         frc[a:a + 3] += fb
         if veh.has_centre:
             frc[a + 3:a + 6] += _cross(veh.centre_list, (R.T @ fb).tolist())
