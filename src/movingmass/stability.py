@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from .control import equilibrium, theorem51
-from .dynamics import (case1_reduced_rhs, casimirs1, grad_hamiltonian1, poisson1, reduced_of,
+from .dynamics import (case1_reduced_rhs, grad_hamiltonian1, poisson1, reduced_of,
                        state_to_case1)
 from .params import VehicleParams
 
@@ -38,7 +38,8 @@ __all__ = [
     "Setting", "setting", "equilibrium_x1", "closed_loop_gradient", "closed_loop_hessian",
     "casimir_gradients", "casimir_hessians", "casimir_multipliers", "jacobian",
     "jacobian_complex_step", "jacobian_central", "Spectrum", "spectrum", "Certificate",
-    "energy_casimir", "ClosedForm", "theorem51_closed_form", "gains_for",
+    "energy_casimir", "ClosedForm", "theorem51_closed_form", "gains_for", "hessian_h_phi",
+    "leaf_basis",
 ]
 
 EPS = np.finfo(float).eps
