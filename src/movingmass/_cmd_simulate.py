@@ -23,6 +23,8 @@ def register(sub) -> None:
                        description="Simulate a scenario (default: the paper's Section 5 example).")
     p.add_argument("--model", choices=MODELS, default="reference",
                    help="reference: DOP853 on equations (2); mujoco: the MuJoCo model")
+    p.add_argument("--hydro", choices=("auto", "plugin", "callback"), default="auto",
+                   help="hydrodynamics backend of --model mujoco (auto: the native plugin if built)")
     p.add_argument("--scenario", type=Path, help="scenario JSON file (default: the Section 5 example)")
     p.add_argument("--t-final", type=float, help="override the scenario's t_final [s]")
     p.add_argument("--out", type=Path, required=True, help="output .npz file")
@@ -30,13 +32,13 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run_model(model: str, scenario: Scenario, progress=None):
+def run_model(model: str, scenario: Scenario, progress=None, hydro: str = "auto"):
     """Simulate ``scenario`` with ``model``; returns (t (T,), State of (T, ...) arrays)."""
     if model == "reference":
         from .reference_run import simulate_reference
         return scenario.times, simulate_reference(scenario, progress=progress)
     from .mujoco_sim import simulate_scenario  # the MuJoCo model (issue 3)
-    return scenario.times, simulate_scenario(scenario, progress=progress)
+    return scenario.times, simulate_scenario(scenario, progress=progress, hydro=hydro)
 
 
 def write_npz(path: Path, t: np.ndarray, states, scenario: Scenario) -> None:
@@ -76,11 +78,14 @@ def run(args) -> int:
         scenario = scenario.with_(t_final=args.t_final)
     update, close = _progress_bar(not args.json and sys.stderr.isatty(), f"simulate ({args.model})")
     try:
-        t, states = run_model(args.model, scenario, progress=update)
+        t, states = run_model(args.model, scenario, progress=update, hydro=args.hydro)
     finally:
         close()
     write_npz(args.out, t, states, scenario)
     summary = {"model": args.model, "out": str(args.out), **summarize(scenario, t, states)}
+    if args.model == "mujoco":
+        from ._plugin import default_backend
+        summary["hydro"] = default_backend() if args.hydro == "auto" else args.hydro
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -175,7 +175,7 @@ def _stack(states: list[State]) -> State:
 
 
 def simulate_mujoco(params: VehicleParams | None, initial: State, t, control: Callable = zero_control, *,
-                    dt: float = 1e-3, integrator: str = "RK4", hydro: str = "callback",
+                    dt: float = 1e-3, integrator: str = "RK4", hydro: str = "auto",
                     control_mode: str = "stage", model: mujoco.MjModel | None = None,
                     slider_limits: bool = True, on_warning: str = "raise", progress=None) -> State:
     """Simulate one vehicle in MuJoCo; the State at the sample times t as arrays (T, ...).
@@ -183,7 +183,7 @@ def simulate_mujoco(params: VehicleParams | None, initial: State, t, control: Ca
     params: VehicleParams (None: defaults); initial: State at t[0]; t: (T,) increasing sample
     times whole multiples of dt apart; control: u(t, State) -> (3,) [N] body axes; dt [s] and
     integrator ("RK4", "Euler", "implicit", "implicitfast") set m.opt; hydro: backend of
-    :func:`movingmass.mjcf.build_spec`, or "auto" (the C plugin if it loads, else the
+    :func:`movingmass.mjcf.build_spec`, or "auto" (default: the C plugin if it loads, else the
     callback; they agree to ~1e-11 m, tests/test_mujoco_mjcf.py); control_mode: "stage" (u at every integrator stage) or
     "hold" (u once per step); model: an already built/loaded model to use instead (checked
     against params; its opt.timestep and opt.integrator are set to dt and integrator); on_warning: "raise" (MujocoWarningError) or "ignore"; progress: optional
@@ -254,7 +254,8 @@ class _maybe:
 
 
 def simulate_scenario(scenario, progress=None, **kwargs) -> State:
-    """A Scenario in MuJoCo (RK4 at scenario.dt, hydro callback, stage-wise controller): the
-    State at ``scenario.times`` as arrays (T, ...), the same contract as simulate_reference."""
+    """A Scenario in MuJoCo (RK4 at scenario.dt, the plugin unless ``hydro=`` says otherwise,
+    stage-wise controller): the State at ``scenario.times`` as arrays (T, ...), the same
+    contract as simulate_reference."""
     return simulate_mujoco(scenario.vehicle, scenario.initial, scenario.times,
                            scenario.controller.build(), dt=scenario.dt, progress=progress, **kwargs)
