@@ -16,6 +16,7 @@ import sys
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
 from setuptools.errors import CompileError
 
 PLUGIN = "movingmass.libmovingmass_hydro"
@@ -63,6 +64,26 @@ class BuildPlugin(build_ext):
         ext.extra_link_args += [libs[0], f"-Wl,-rpath,{origin}/../mujoco"]
 
 
+# Data that the package reads at run time; a checkout reads it in place, a wheel carries a copy
+# (movingmass/_paths.py looks for it there first).
+DATA = {"models": "models", "scenarios": os.path.join("renders", "scenarios")}
+
+
+class BuildPyWithData(build_py):
+    """build_py that also copies the MJCF models and the render scenarios into the package."""
+
+    def run(self):
+        super().run()
+        if self.editable_mode:  # an editable install reads the source tree
+            return
+        for name, src in DATA.items():
+            for path in glob.glob(os.path.join(src, "**", "*"), recursive=True):
+                if os.path.isfile(path) and path.endswith((".xml", ".json", ".md")):
+                    dest = os.path.join(self.build_lib, "movingmass", "_data", name, os.path.relpath(path, src))
+                    self.mkpath(os.path.dirname(dest))
+                    self.copy_file(path, dest)
+
+
 setup(
     ext_modules=[
         Extension(
@@ -74,5 +95,5 @@ setup(
             optional=True,
         )
     ],
-    cmdclass={"build_ext": BuildPlugin},
+    cmdclass={"build_ext": BuildPlugin, "build_py": BuildPyWithData},
 )

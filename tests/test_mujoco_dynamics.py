@@ -210,7 +210,6 @@ def test_velocity_terms_equal_mujocos_ellipsoid_fluid_model():
     # term MuJoCo leaves out) + buoyancy. With Theta taken from MuJoCo's own virtual mass and
     # inertia (its kappa quadrature differs from Lamb's closed form by ~1e-6), the rest must agree
     # to round-off, also with the centre of buoyancy off the origin.
-    from movingmass.dynamics import State
     from movingmass.hydro import shift_added_inertia
 
     base = VehicleParams(hull_centre=(0.01, -0.02, 0.05), hull_cg=(0.0, 0.003, -0.01))

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_path
 from .scenario import Scenario, default_scenario, load_scenario
 from .summary import summarize
 
@@ -46,17 +45,9 @@ def write_npz(path: Path, t: np.ndarray, states, scenario: Scenario) -> None:
     path = Path(path)
     if path.suffix != ".npz":
         raise ValueError(f"--out must end in .npz, got {str(path)!r}")
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"output folder does not exist: {path.parent}")
     arrays = {name: np.asarray(getattr(states, name)) for name in TRAJECTORY_FIELDS}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, t=t, scenario=np.array(scenario.to_json()), **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        np.savez(tmp, t=t, scenario=np.array(scenario.to_json()), **arrays)
 
 
 def _progress_bar(enabled: bool, desc: str):

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_path
 from ._stability_sim import detectable_growth, simulate_tilts, verdict_label
 from .params import VehicleParams
 from .stability import energy_casimir, setting, spectrum, theorem51_closed_form
@@ -155,18 +154,8 @@ def compute_map(params: VehicleParams, speed: float, spec: MapSpec = MapSpec(), 
 
 def _atomic(path: Path, write) -> None:
     """Write through a temporary file in the same folder, then rename: never a half-written file."""
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"output folder does not exist: {path.parent}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        write(str(tmp))
 
 
 def write_csv(result: MapResult, path) -> None:

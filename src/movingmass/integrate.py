@@ -34,7 +34,7 @@ Rhs = Callable[..., np.ndarray]
 def _check_times(t) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError(f"sample times must be a strictly increasing 1-D array of >= 2 finite values")
+        raise ValueError("sample times must be a strictly increasing 1-D array of >= 2 finite values")
     return t
 
 

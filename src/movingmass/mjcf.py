@@ -26,6 +26,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from ._paths import data_dir
 from ._mjcb import compiling
 from .callback import NUMERIC_PREFIX, pack_numeric, unpack_numeric
 from .control import equilibrium
@@ -35,7 +36,7 @@ __all__ = ["MODEL_DIR", "MODEL_XML", "SCENE_XML", "HYDRO_BACKENDS", "EPS_INERTIA
            "SLIDER_JOINTS", "ACTUATORS", "build_spec", "build_model", "build_multi_spec",
            "check_model", "load_model", "compile_spec", "slider_ranges", "plugin_config", "hydro_backend"]
 
-MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "movingmass"
+MODEL_DIR = data_dir("models") / "movingmass"
 MODEL_XML = MODEL_DIR / "movingmass.xml"
 SCENE_XML = MODEL_DIR / "scene.xml"
 HYDRO_BACKENDS = ("callback", "plugin", "mujoco_fluid", "none")

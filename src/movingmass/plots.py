@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_path
 from ._linalg import quat_angle
 from .dynamics import State
 from .summary import tilt_deg
@@ -16,15 +15,8 @@ __all__ = ["plot_example"]
 
 
 def _save(fig, path: Path) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def plot_example(t: np.ndarray, reference: State, mujoco: State | None, path, title: str = "") -> None:

@@ -17,7 +17,6 @@ MUJOCO_GL=egl in the environment when importing mujoco yourself. Without a worki
 from __future__ import annotations
 
 import os
-import sys
 
 
 class RenderError(RuntimeError):
@@ -30,20 +29,21 @@ BACKEND_HELP = ("Rendering needs an OpenGL backend: MUJOCO_GL=egl (Mesa's EGL wo
 _GL_FROM_USER = "MUJOCO_GL" in os.environ
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import contextlib
 from pathlib import Path
 from typing import Iterator, Sequence
 
 import mujoco
 import numpy as np
 
+from ._atomic import atomic_path
+from ._paths import data_dir
 from .scenario import Scenario, load_scenario
 from .tasks.model_io import VehicleIndex
 
 __all__ = ["RenderError", "RenderSettings", "scenario_states", "frames", "render_video",
            "write_still", "render_defaults", "DEFAULT_SCENARIOS", "SCENARIO_DIR", "parse_size"]
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "renders" / "scenarios"
+SCENARIO_DIR = data_dir("scenarios")
 # The README's default videos: stable descent (Theorem 5.1 holds) and unstable (gamma < bound).
 DEFAULT_SCENARIOS = ("stable_descent", "unstable_descent")
 _TRAIL_COLOUR = np.array([1.0, 0.85, 0.3, 1.0], dtype=np.float32)
@@ -191,21 +191,6 @@ def frames(scenario: Scenario, settings: RenderSettings, hydro: str | None = Non
         renderer.close()
 
 
-@contextlib.contextmanager
-def _atomic_output(out: Path):
-    """A temporary path beside ``out`` that becomes ``out`` only if the block completes."""
-    out = Path(out)
-    if not out.parent.is_dir():
-        raise FileNotFoundError(f"output folder does not exist: {out.parent}")
-    tmp = out.with_name(f".{out.stem}.partial-{os.getpid()}{out.suffix}")
-    try:
-        yield tmp
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def _ffmpeg() -> None:
     import imageio_ffmpeg
     import mediapy
@@ -245,7 +230,7 @@ def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSe
     streams = [frames(s, settings, hydro, label(s), progress(bar)) for s, bar in zip(runs, bars)]
     width = settings.width * len(runs)
     kwargs = {"codec": "gif"} if out.suffix.lower() == ".gif" else {"crf": crf}
-    with _atomic_output(out) as tmp:
+    with atomic_path(out) as tmp:
         with mediapy.VideoWriter(tmp, (settings.height, width), fps=settings.fps, **kwargs) as writer:
             first = True
             for frame in tqdm(_side_by_side(*streams), total=n_frames, desc="frames", unit="frame",
@@ -272,7 +257,7 @@ def write_still(scenario: Scenario | str | os.PathLike, out, time: float,
     out = Path(out)
     if out.suffix.lower() != ".png":
         raise ValueError(f"still must end in .png, got {str(out)!r}")
-    with _atomic_output(out) as tmp:
+    with atomic_path(out) as tmp:
         mediapy.write_image(tmp, last)
     return out
 
