@@ -46,6 +46,7 @@ def errors(ref, sim) -> dict:
 
 
 def run(args) -> int:
+    from ._plugin import default_backend
     from .mujoco_sim import simulate_scenario
     from .plots import plot_example
     from .reference_run import simulate_reference
@@ -66,6 +67,7 @@ def run(args) -> int:
         timings[name] = round(time.perf_counter() - start, 2)
         write_npz(args.out_dir / f"example_{name}.npz", t, runs[name], scenario)
     err = errors(runs["reference"], runs["mujoco"])
+    hydro = default_backend()  # what simulate_scenario's "auto" chose
     plot = args.out_dir / "example.png"
     plot_example(t, runs["reference"], runs["mujoco"], plot,
                  "Section 5 example: potential-shaping descent, reference vs MuJoCo")
@@ -78,6 +80,7 @@ def run(args) -> int:
     summary = {
         "scenario": scenario.name,
         "reference": summarize(scenario, t, runs["reference"]),
+        "mujoco_hydro": hydro,
         "mujoco_minus_reference": err,
         "bounds": BOUNDS,
         "validated": not failed,
@@ -94,7 +97,7 @@ def run(args) -> int:
         for k, v in err.items():
             bound = BOUNDS.get(k)
             mark = "" if bound is None else f"  (bound {bound:.0e}: {'ok' if v <= bound else 'EXCEEDED'})"
-            print(f"  MuJoCo - reference, max {k}: {v:.3e}{mark}")
+            print(f"  MuJoCo ({hydro}) - reference, max {k}: {v:.3e}{mark}")
         print("  wrote " + ", ".join(summary["outputs"]))
     if failed:
         print(f"movingmass example: validation bound exceeded for {failed}", file=sys.stderr)
