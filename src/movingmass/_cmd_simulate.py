@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from ._atomic import atomic_path
+from ._report import print_summary
 from .scenario import Scenario, default_scenario, load_scenario
 from .summary import summarize
 
@@ -77,9 +77,5 @@ def run(args) -> int:
     if args.model == "mujoco":
         from ._plugin import default_backend
         summary["hydro"] = default_backend() if args.hydro == "auto" else args.hydro
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        for key, value in summary.items():
-            print(f"{key:>24}: {value}")
+    print_summary(summary, args.json)
     return 0

@@ -7,12 +7,12 @@ potential-shaping gains K and, as the descent speed v3^0, its initial body veloc
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from ._report import print_summary
 from .scenario import default_scenario, load_scenario
 from .stability import (energy_casimir, jacobian, jacobian_complex_step, setting, spectrum,
                         theorem51_closed_form)
@@ -146,11 +146,7 @@ def run_stability(args) -> int:
             "energy_drift": _num(v.energy_drift[0]), "dt": v.dt, "horizon": v.horizon,
             "detectable_growth_rate": detectable_growth(v.horizon, v.growth_factor),
         }
-    if args.json:
-        print(json.dumps(out, indent=2))
-    else:
-        for key, value in out.items():
-            print(f"{key:>26}: {value}")
+    print_summary(out, args.json)
     return 0
 
 
@@ -211,9 +207,5 @@ def run_map(args) -> int:
             "max_energy_drift": float(np.nanmax([r["energy_drift"] for r in rows] + [np.nan]))
             if any(np.isfinite(r["energy_drift"]) for r in rows) else None,
         })
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        for key, value in summary.items():
-            print(f"{key:>32}: {value}")
+    print_summary(summary, args.json)
     return 0
