@@ -48,6 +48,7 @@ def test_explicit_matrices_are_kept():
     ({"dt": 0}, "scenario.dt"),
     ({"t_final": 1.0, "dt": 0.3}, "whole number"),
     ({"t_final": 1e5, "dt": 1e-3}, "more than 1e7"),
+    ({"t_final": 1e308, "dt": 1e-3}, "more than 1e7"),   # t_final / dt overflows to inf
     ({"name": 3}, "scenario.name"),
     ({"speed": 3}, "scenario: unknown"),
 ])
@@ -66,3 +67,8 @@ def test_bad_files(tmp_path):
     bad.write_text(json.dumps([1, 2]))
     with pytest.raises(ValueError, match="JSON object"):
         load_scenario(bad)
+    bad.write_bytes(b"\xff\xfe{}")
+    with pytest.raises(ValueError, match="not UTF-8"):
+        load_scenario(bad)
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        load_scenario(tmp_path)

@@ -190,11 +190,11 @@ def parse_scenario(data: dict) -> Scenario:
 
     t_final = _time("scenario.t_final", d["t_final"])
     dt = _time("scenario.dt", d["dt"])
-    steps = t_final / dt
+    steps = t_final / dt   # may overflow to inf (t_final 1e308): compare before rounding
+    if not steps <= 10_000_000.5:
+        raise ValueError(f"scenario: t_final / dt = {steps:.3g} steps is more than 1e7")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise ValueError(f"scenario.t_final ({t_final}) must be a whole number of steps dt ({dt})")
-    if round(steps) > 10_000_000:
-        raise ValueError(f"scenario: t_final / dt = {steps:.3g} steps is more than 1e7")
     if not isinstance(d["name"], str):
         raise ValueError(f"scenario.name must be a string, got {d['name']!r}")
     return Scenario(vehicle, controller, initial, t_final, dt, d["name"])
@@ -207,6 +207,10 @@ def load_scenario(path) -> Scenario:
         text = path.read_text()
     except FileNotFoundError:
         raise FileNotFoundError(f"scenario file not found: {path}") from None
+    except IsADirectoryError:
+        raise IsADirectoryError(f"scenario file is a directory: {path}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"scenario file {path} is not UTF-8 text (JSON): {exc}") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
