@@ -214,6 +214,8 @@ def test_theorem_is_conservative_at_the_default_speed():
 @pytest.mark.parametrize("bad,field", [
     (dict(gamma=-0.1), "gamma"), (dict(gamma=0.0), "gamma"), (dict(gamma=0.8), "gamma"),
     (dict(k12=(0.0, 100.0)), "K"), (dict(k12=(np.nan, 100.0)), "K"), (dict(speed=np.inf), "speed"),
+    (dict(speed=1e300), "speed"),   # v^2 overflowed in theorem51 (a traceback in the CLI)
+    (dict(speed=3e5), "speed"),     # Froude number 1.2e10: the spectrum's verdict was wrong
 ])
 def test_bad_inputs_are_clear_errors(bad, field):
     with pytest.raises(ValueError, match=field):
