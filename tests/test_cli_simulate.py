@@ -39,6 +39,11 @@ def test_t_final_override_and_bad_output(tmp_path, capsys):
     assert main(["simulate", "--t-final", "0.5", "--out", str(tmp_path / "x.txt")]) == 2
     assert main(["simulate", "--t-final", "-1", "--out", str(out)]) == 2
     assert "t_final" in capsys.readouterr().err
+    folder = tmp_path / "folder.npz"
+    folder.mkdir()
+    assert main(["simulate", "--t-final", "0.5", "--out", str(folder)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.npz", "run.npz"]  # no partials
 
 
 def test_malformed_scenario_is_a_clear_error_and_writes_nothing(tmp_path):

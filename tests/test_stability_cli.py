@@ -113,3 +113,13 @@ def test_map_bad_inputs_write_nothing(tmp_path, capsys, argv, msg):
     rc, _, err = _run(capsys, "stability-map", "--no-simulate", "--n-gamma", "3", "--n-k", "3", *base, *argv)
     assert rc == 2 and msg in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_map_checks_both_outputs_before_writing_either(tmp_path, capsys):
+    # The PNG path is a folder: the CSV must not be written either (it used to be, before the
+    # PNG failed), and no partial file may remain.
+    (tmp_path / "m.png").mkdir()
+    rc, _, err = _run(capsys, "stability-map", "--no-simulate", "--n-gamma", "3", "--n-k", "3",
+                      "--png", str(tmp_path / "m.png"), "--csv", str(tmp_path / "m.csv"))
+    assert rc == 2 and "is a directory" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.png"]

@@ -7,13 +7,32 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_path"]
+__all__ = ["atomic_path", "check_writable"]
 
 
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def _temporary(out: Path) -> str:
+    """A new empty file beside ``out``; a clear error if ``out`` cannot be written there."""
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {out.parent}")
+    if out.is_dir():
+        raise IsADirectoryError(f"output {str(out)!r} is a directory")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.partial-", suffix=out.suffix, dir=out.parent)
+    except OSError as exc:
+        raise PermissionError(f"cannot write in output folder {out.parent}: {exc.strerror}") from None
+    os.close(fd)
+    return tmp
+
+
+def check_writable(out) -> None:
+    """Fail now, before a long computation, if :func:`atomic_path` could not write ``out``."""
+    os.unlink(_temporary(Path(out)))
 
 
 @contextlib.contextmanager
@@ -24,10 +43,7 @@ def atomic_path(out):
     gets the ordinary permissions of a new file (0666 less the umask), not mkstemp's 0600.
     """
     out = Path(out)
-    if not out.parent.is_dir():
-        raise FileNotFoundError(f"output folder does not exist: {out.parent}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.partial-", suffix=out.suffix, dir=out.parent)
-    os.close(fd)
+    tmp = _temporary(out)
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())

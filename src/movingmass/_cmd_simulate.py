@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import atomic_path
+from ._atomic import atomic_path, check_writable
 from ._report import print_summary
 from .scenario import Scenario, default_scenario, load_scenario
 from .summary import summarize
@@ -40,11 +40,16 @@ def run_model(model: str, scenario: Scenario, progress=None, hydro: str = "auto"
     return scenario.times, simulate_scenario(scenario, progress=progress, hydro=hydro)
 
 
-def write_npz(path: Path, t: np.ndarray, states, scenario: Scenario) -> None:
-    """Write the trajectory atomically: a temporary file in the same folder, then a rename."""
+def _npz_path(path) -> Path:
     path = Path(path)
     if path.suffix != ".npz":
         raise ValueError(f"--out must end in .npz, got {str(path)!r}")
+    return path
+
+
+def write_npz(path: Path, t: np.ndarray, states, scenario: Scenario) -> None:
+    """Write the trajectory atomically: a temporary file in the same folder, then a rename."""
+    path = _npz_path(path)
     arrays = {name: np.asarray(getattr(states, name)) for name in TRAJECTORY_FIELDS}
     with atomic_path(path) as tmp:
         np.savez(tmp, t=t, scenario=np.array(scenario.to_json()), **arrays)
@@ -67,6 +72,7 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     if args.t_final is not None:
         scenario = scenario.with_(t_final=args.t_final)
+    check_writable(_npz_path(args.out))   # before the run, not after it
     update, close = _progress_bar(not args.json and sys.stderr.isatty(), f"simulate ({args.model})")
     try:
         t, states = run_model(args.model, scenario, progress=update, hydro=args.hydro)

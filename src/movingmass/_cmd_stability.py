@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._atomic import check_writable
 from ._report import print_summary
 from .scenario import default_scenario, load_scenario
 from .stability import (energy_casimir, jacobian, jacobian_complex_step, setting, spectrum,
@@ -158,8 +159,7 @@ def run_map(args) -> int:
     for path, suffix in ((args.png, ".png"), (args.csv, ".csv")):
         if path.suffix != suffix:
             raise ValueError(f"output {str(path)!r} must end in {suffix}")
-        if not path.parent.is_dir():
-            raise FileNotFoundError(f"output folder does not exist: {path.parent}")
+        check_writable(path)   # both outputs, before the map: never one written and one not
     spec = MapSpec(n_gamma=args.n_gamma, n_k=args.n_k, gamma_lo=args.gamma_range[0],
                    gamma_hi=args.gamma_range[1], k_lo=args.k_range[0], k_hi=args.k_range[1],
                    simulate=not args.no_simulate, horizon=args.horizon)
