@@ -78,6 +78,7 @@ def test_interrupted_render_leaves_no_file(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("kwargs,match", [
     ({"width": 63}, "even"), ({"fps": 0}, "fps"), ({"seconds": -1.0}, "seconds"),
+    ({"width": 100000}, "at most"),   # reached ffmpeg and failed with a traceback
 ])
 def test_bad_settings(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -89,6 +90,10 @@ def test_bad_output_and_size(tmp_path):
         render.render_video(STABLE, tmp_path / "v.avi", TINY, show_progress=False)
     with pytest.raises(FileNotFoundError, match="output folder"):
         render.render_video(STABLE, tmp_path / "nope" / "v.mp4", TINY, show_progress=False)
+    with pytest.raises(ValueError, match="physics steps"):   # was a 186 GiB allocation
+        render.render_video(STABLE, tmp_path / "v.mp4", render.RenderSettings(1e9, 64, 48),
+                            show_progress=False)
+    assert list(tmp_path.iterdir()) == []
     with pytest.raises(ValueError, match="--size"):
         render.parse_size("640by360")
     assert render.parse_size("320x180") == (320, 180)

@@ -35,9 +35,9 @@ from typing import Iterator, Sequence
 import mujoco
 import numpy as np
 
-from ._atomic import atomic_path
+from ._atomic import atomic_path, check_writable
 from ._paths import data_dir
-from .scenario import Scenario, load_scenario
+from .scenario import MAX_STEPS, Scenario, load_scenario
 from .tasks.model_io import VehicleIndex
 
 __all__ = ["RenderError", "RenderSettings", "scenario_states", "frames", "render_video",
@@ -48,6 +48,9 @@ SCENARIO_DIR = data_dir("scenarios")
 DEFAULT_SCENARIOS = ("stable_descent", "unstable_descent")
 _TRAIL_COLOUR = np.array([1.0, 0.85, 0.3, 1.0], dtype=np.float32)
 _TRAIL_POINTS = 400  # newest frames kept in the path (a few hundred line segments per frame)
+# Largest frame side [px]: 4096 (DCI 4K), so that even two panels side by side (8192 wide) fit
+# H.264's largest frame (level 6.2: 8192 x 4320) and the offscreen buffer (llvmpipe: 16384).
+MAX_SIDE = 4096
 
 
 class RenderSettings:
@@ -60,6 +63,9 @@ class RenderSettings:
         for name, value, low in (("width", width, 16), ("height", height, 16), ("fps", fps, 1)):
             if int(value) != value or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        for name, value in (("width", width), ("height", height)):
+            if value > MAX_SIDE:
+                raise ValueError(f"{name} must be at most {MAX_SIDE} px, got {value!r}")
         if width % 2 or height % 2:
             raise ValueError(f"size must be even in both directions for H.264, got {width}x{height}")
         self.seconds, self.width, self.height, self.fps, self.camera = (
@@ -78,6 +84,9 @@ def parse_size(text: str) -> tuple[int, int]:
 def _frame_times(scenario: Scenario, settings: RenderSettings) -> np.ndarray:
     """Frame times on the physics step grid (each within dt/2 of k / fps)."""
     seconds = scenario.t_final if settings.seconds is None else settings.seconds
+    if not seconds / scenario.dt <= MAX_STEPS:   # the physics runs seconds / dt steps
+        raise ValueError(f"seconds ({seconds:g}) / dt ({scenario.dt:g}) is more than 1e7 (MAX_STEPS) "
+                         f"physics steps")
     n = int(np.floor(seconds * settings.fps + 1e-9)) + 1
     steps = np.round(np.arange(n) / settings.fps / scenario.dt).astype(int)
     if np.any(np.diff(steps) <= 0):
@@ -219,6 +228,7 @@ def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSe
     runs = [scenario] + ([compare] if compare is not None else [])
     runs = [load_scenario(s) if not isinstance(s, Scenario) else s for s in runs]
     n_frames = min(len(_frame_times(s, settings)) for s in runs)
+    check_writable(out)   # before the physics, not after it
     _ffmpeg()
     bars = [tqdm(total=100, desc=f"physics {s.name}", unit="%", disable=not show_progress,
                  bar_format="{l_bar}{bar}| {n:.0f}/{total} %") for s in runs]

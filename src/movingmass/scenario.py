@@ -32,7 +32,7 @@ from .dynamics import State, zero_control
 from .params import VehicleParams
 
 __all__ = ["Scenario", "ControllerSpec", "default_scenario", "load_scenario", "parse_scenario",
-           "CONTROLLER_TYPES", "DEFAULT_SPEED", "DEFAULT_GAMMA"]
+           "CONTROLLER_TYPES", "DEFAULT_SPEED", "DEFAULT_GAMMA", "MAX_STEPS"]
 
 CONTROLLER_TYPES = ("potential_shaping", "damped_potential_shaping", "none")
 # Section 5 example: descent at 0.5 m/s (a typical glider speed) with the mass 0.3 m below the
@@ -40,6 +40,7 @@ CONTROLLER_TYPES = ("potential_shaping", "damped_potential_shaping", "none")
 DEFAULT_SPEED = 0.5
 DEFAULT_GAMMA = 0.3
 DEFAULT_K12 = 1500.0  # N/m, about 2.2x Theorem 5.1's k_crit = 673 N/m
+MAX_STEPS = 10_000_000  # t_final / dt: a run of hours (and its arrays) is a typo, not a scenario
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -191,8 +192,8 @@ def parse_scenario(data: dict) -> Scenario:
     t_final = _time("scenario.t_final", d["t_final"])
     dt = _time("scenario.dt", d["dt"])
     steps = t_final / dt   # may overflow to inf (t_final 1e308): compare before rounding
-    if not steps <= 10_000_000.5:
-        raise ValueError(f"scenario: t_final / dt = {steps:.3g} steps is more than 1e7")
+    if not steps <= MAX_STEPS + 0.5:
+        raise ValueError(f"scenario: t_final / dt = {steps:.3g} steps is more than 1e7 (MAX_STEPS)")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise ValueError(f"scenario.t_final ({t_final}) must be a whole number of steps dt ({dt})")
     if not isinstance(d["name"], str):
