@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._atomic import check_writable
 from ._cmd_simulate import _progress_bar, write_npz
 from ._linalg import quat_angle
 from .scenario import default_scenario
@@ -45,13 +46,27 @@ def errors(ref, sim) -> dict:
     }
 
 
+def _output_dirs(dirs: dict) -> None:
+    """Create the output folders {option: path} if needed and check that files can be written
+    in them, before any work (a bad one is found before another is created)."""
+    for option, path in dirs.items():
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{option} {str(path)!r} exists and is not a folder")
+    for option, path in dirs.items():
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise PermissionError(f"cannot create {option} {str(path)!r}: {exc.strerror}") from None
+        check_writable(path / "example.png")
+
+
 def run(args) -> int:
     from ._plugin import default_backend
     from .mujoco_sim import simulate_scenario
     from .plots import plot_example
     from .reference_run import simulate_reference
 
-    args.out_dir.mkdir(parents=True, exist_ok=True)
+    _output_dirs({"--out-dir": args.out_dir, **({} if args.no_video else {"--renders-dir": args.renders_dir})})
     scenario = default_scenario()
     t = scenario.times
     show = not args.json and sys.stderr.isatty()
@@ -74,7 +89,6 @@ def run(args) -> int:
     videos = []
     if not args.no_video:
         from .render import render_defaults
-        args.renders_dir.mkdir(parents=True, exist_ok=True)
         videos = [str(p) for p in render_defaults(args.renders_dir)]
     failed = [k for k, bound in BOUNDS.items() if not err[k] <= bound]
     summary = {
