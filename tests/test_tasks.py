@@ -167,7 +167,7 @@ def test_task_physics_matches_reference(task_name):
 
 @pytest.mark.parametrize("task_name,policy", [(t, p) for t in tasks.ALL_TASKS for p in baselines.POLICIES])
 def test_baseline_reaches_documented_band(task_name, policy):
-    """A full episode on a seed outside the documented 0..9 lands in the band of docs/tasks.md."""
+    """A full episode on a seed outside the documented 0..19 (BAND_TEST_SEED) lands in the band of docs/tasks.md."""
     low, high = baselines.RETURN_BANDS[task_name][policy]
     ret = baselines.evaluate(task_name, policy, [baselines.BAND_TEST_SEED])[0]
     assert low <= ret <= high, (task_name, policy, ret, (low, high))

@@ -163,6 +163,14 @@ def evaluate(task: str, policy: str, seeds, time_limit=None, hydro=None):
     return np.array(returns), np.array(lengths)
 
 
+def _episode_steps(task: str, time_limit=None) -> int:
+    """Control steps of a full episode of ``task`` (its default length unless overridden)."""
+    from . import load
+    env = load(task, task_kwargs={"random": 0} if time_limit is None else
+               {"random": 0, "time_limit": time_limit})
+    return int(np.ceil(env._step_limit))   # dm_control stops once the step count reaches it
+
+
 def main(argv=None) -> int:
     from tqdm import tqdm
 
@@ -189,10 +197,12 @@ def main(argv=None) -> int:
                     lengths.append(n[0])
                     bar.update()
                 r, n = np.array(returns), np.array(lengths)
+                # a reward per step is at most 1: no return exceeds the episode's step count
+                steps = _episode_steps(task, args.time_limit)
                 results[(task, policy)] = {"mean": float(r.mean()), "std": float(r.std()),
                                            "min": float(r.min()), "max": float(r.max()),
                                            "band": [float(max(0.0, r.mean() - 4 * r.std())),
-                                                    float(r.mean() + 4 * r.std())],
+                                                    float(min(steps, r.mean() + 4 * r.std()))],
                                            "mean_steps": float(n.mean())}
     if args.json:
         print(json.dumps({f"{t}/{p}": v for (t, p), v in results.items()}, indent=2))
