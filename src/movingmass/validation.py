@@ -226,14 +226,33 @@ def _orders(case: Case, integrator: str, dts=(2e-3, 1e-3, 5e-4), t_final: float 
             "order": {k: [float(np.log2(a[k] / b[k])) for a, b in zip(errs, errs[1:])] for k in BOUNDS}}
 
 
+def _zero_order_hold(case: Case, dts=(1e-3, 5e-4)) -> dict:
+    """Errors of u = -K r held over each step (a digital controller) against the continuous
+    closed loop of the reference (docs/validation.md, "Controller timing")."""
+    ref = run_reference(case)
+    return {"dt": list(dts),
+            "max_errors": [max_errors(ref, run_case(case, dt=dt, control_mode="hold")) for dt in dts]}
+
+
+def _fluid_timeline(comp: dict, threshold: float = 1e-4, at=(1.0, 2.0)) -> dict:
+    """When MuJoCo's fluid model first departs by ``threshold`` [m], and its angle error at ``at``."""
+    t, err = comp["t"], comp["mujoco_fluid"]
+    first = {k: float(t[np.argmax(err[k] > threshold)]) if np.any(err[k] > threshold) else None
+             for k in ("position", "mass_position")}
+    return {"threshold_m": threshold, "first_time_above_s": first,
+            "orientation_at_s": {str(a): float(err["orientation"][np.searchsorted(t, a)]) for a in at}}
+
+
 def _doc_numbers(out_png: Path) -> dict:
     report = validate(progress=True)
     case0 = cases()[0]
     report["orders"] = {integ: _orders(case0, integ) for integ in ("Euler", "implicitfast", "implicit")}
+    report["zero_order_hold"] = _zero_order_hold(case0)
     comp = fluid_comparison(case0)
     plot_fluid_comparison(comp, out_png)
     report["fluid_comparison"] = {name: {k: float(v.max()) for k, v in comp[name].items()}
                                   for name in ("callback", "mujoco_fluid")}
+    report["fluid_timeline"] = _fluid_timeline(comp)
     report["figure"] = str(out_png)
     return report
 
