@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from movingmass import dynamics as D
 from movingmass.control import equilibrium, potential_shaping
-from movingmass.params import VehicleParams
+from movingmass.params import VehicleParams, case2_inertia
 from strategies import reduced_states, vehicles
 
 SETTINGS = settings(max_examples=40, deadline=None)
@@ -72,17 +72,24 @@ def test_conversions_round_trip_and_relate_the_two_cases(data):
     s = D.State(rng.normal(size=3), q / np.linalg.norm(q), rng.normal(size=3), rng.normal(size=3),
                 rng.uniform(-0.5, 0.5, 3) * p.semi_axes, rng.normal(size=3))
     y1, y2 = D.state_to_case1(s, a), D.state_to_case2(s, a)
+    # A product with M (9 x 9) and a solve with it lose ~ 9 eps cond(M) of the velocities'
+    # scale each (cond <= 49 over 300 draws; measured round trip 1.8e-15 relative): x 10 margin.
+    cond = max(np.linalg.cond(p.M1), np.linalg.cond(case2_inertia(a, s.mass_position)))
+    tol = 10 * 2 * 9 * cond * np.finfo(float).eps
+    scale = max(1.0, np.abs(np.concatenate([s.angular_velocity, s.velocity, s.mass_velocity])).max())
     for back in (D.case1_to_state(y1, a), D.case2_to_state(y2, a)):
         for f in s._fields:
-            np.testing.assert_allclose(getattr(back, f), getattr(s, f), rtol=1e-9, atol=1e-10)
+            np.testing.assert_allclose(getattr(back, f), getattr(s, f), rtol=0, atol=tol * scale)
     x1, x2 = D.reduced_of(y1), D.reduced_of(y2)
     r, pm = x1[9:12], x1[12:15]
     # Case 2 momenta are the totals: Pi = Pi~ + r x P_mbar, P = P~ + P_mbar (Section 4).
     np.testing.assert_allclose(x2[:3], x1[:3] + np.cross(r, pm), rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(x2[3:6], x1[3:6] + pm, rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(x2[12:], pm, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(D.hamiltonian1(x1, a), D.hamiltonian2(x2, a), rtol=1e-11)
-    np.testing.assert_allclose(D.casimirs1(x1), D.casimirs2(x2), rtol=1e-11, atol=1e-11)
+    # Same round-off bound (H_2 solves with M_2; measured 7e-15 for H, 1e-14 for the Casimirs).
+    np.testing.assert_allclose(D.hamiltonian1(x1, a), D.hamiltonian2(x2, a), rtol=tol)
+    c2 = D.casimirs2(x2)
+    np.testing.assert_allclose(D.casimirs1(x1), c2, rtol=0, atol=tol * np.abs(c2).max())
 
 
 @pytest.mark.parametrize("speed", [0.1, 0.5, 2.0])
