@@ -130,7 +130,10 @@ def test_equilibrium_holds_under_the_reference_integrator():
     s = equilibrium(p, k, 0.5)
     y = reference(D.case1_rhs, D.state_to_case1(s, a), np.linspace(0, 10, 11), a, potential_shaping(k))
     st = D.case1_to_state(y, a)
-    np.testing.assert_allclose(st.position[:, 2], -0.5 * np.linspace(0, 10, 11), atol=1e-10)
+    # At (9) every momentum rate vanishes to round-off (test_dynamics) and b-dot = R v is
+    # constant, which DOP853 integrates exactly: what is left is round-off, measured 2.7e-15 m
+    # and exactly 0 for r and Omega; 1e-12 is that with a wide margin, far below any drift.
+    np.testing.assert_allclose(st.position[:, 2], -0.5 * np.linspace(0, 10, 11), rtol=0, atol=1e-12)
     assert np.abs(st.mass_position - s.mass_position).max() < 1e-12
     assert np.abs(st.angular_velocity).max() < 1e-12
 

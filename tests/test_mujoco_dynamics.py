@@ -174,12 +174,15 @@ def test_transition_fd_matches_reference_derivatives(transition):
 
 def test_euler_transition_approximates_the_exact_flow(transition):
     # Sanity of the coordinates: the Jacobian of the exact one-step flow (fine RK4) differs
-    # from MuJoCo's Euler Jacobian by O(dt^2) per entry (dt = 1 ms: ~1e-5 for these scales).
+    # from MuJoCo's Euler Jacobian by O(dt^2) per entry (dt^2 = 1e-6 times squared rates of
+    # the state's dynamics; measured 1.25e-5 at dt = 1 ms). The bound 1e-4 keeps 8x margin and
+    # stays below what a wrong or missing term would cost (dt x O(1) = 1e-3, the old bound,
+    # which could not have told them apart).
     params, m, qpos, qvel, u, eps, A, _ = transition
     dt = m.opt.timestep
     A_flow, _ = _fd_jacobian(lambda q, v, uu: reference_flow(params, q, v, uu, dt), m, qpos, qvel, u, eps)
     err = np.abs(A - A_flow).max()
-    assert err < 1e-3, err
+    assert err < 1e-4, err
     assert np.abs(A - np.eye(2 * m.nv)).max() > 1e-3   # the step does move the state
 
 
