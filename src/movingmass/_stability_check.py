@@ -43,7 +43,7 @@ def agreement(samples: int, seed: int) -> dict:
     out = {k: 0 for k in keys}
     out.update(samples=samples, seed=seed, theorem_stable=0, spectral_stable=0,
                spectral_not_theorem=0, lyapunov_found_when_sharp=0, max_first_variation=0.0,
-               max_symmetry_defect_over_tolerance=0.0)
+               max_symmetry_defect_over_tolerance=0.0, max_leaf_minus_level_set=0.0)
     for _ in range(samples):
         s = random_setting(rng)
         cf, cert, sp = theorem51_closed_form(s), energy_casimir(s), spectrum(s)
@@ -57,6 +57,9 @@ def agreement(samples: int, seed: int) -> dict:
         out["spectral_not_theorem"] += sp.stable and not cf.stable
         out["lyapunov_found_when_sharp"] += cert.sharp_stable and cert.lyapunov > 0
         out["max_first_variation"] = max(out["max_first_variation"], cert.first_variation)
+        # the two smallest eigenvalues (unit-free scaled coordinates), in value
+        out["max_leaf_minus_level_set"] = max(out["max_leaf_minus_level_set"],
+                                              abs(cert.leaf - cert.level_set))
         out["max_symmetry_defect_over_tolerance"] = max(
             out["max_symmetry_defect_over_tolerance"], sp.symmetry_defect / sp.tolerances.max())
     return out
