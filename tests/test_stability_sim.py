@@ -86,3 +86,18 @@ def test_bad_simulation_inputs(kw, msg):
     K = args.pop("K")
     with pytest.raises(ValueError, match=msg):
         simulate_tilts(P0, K, 0.5, **args)
+
+
+def test_growth_criterion_alone_catches_a_linear_instability():
+    # k = 440 N/m, just outside the sharp boundary (458.9 N/m): one real eigenvalue sigma =
+    # 0.26 1/s. Over T = 8 s the tilt stays far below the pi/2 limit, so only criterion (a) can
+    # see the instability; by the documented rule it must, since sigma > 2 ln 2 / T (= 0.173).
+    # (A factor of 20 instead of 2 in criterion (a) passed every other test.)
+    K = _gains(0.3, (440.0, 440.0))
+    sigma, horizon = spectrum(setting(P0, K, 0.5)).max_real, 8.0
+    assert sigma > detectable_growth(horizon, 2.0)
+    v = simulate_tilts(P0, K[None], 0.5, horizon=horizon, dt=0.01)
+    assert v.max_tilt[0] < 0.1 * v.tilt_limit and v.max_mass_radius[0] < 1
+    assert v.departed[0]
+    # ... while a stable setting over the same horizon is not flagged (its growth stays ~ 1).
+    assert not simulate_tilts(P0, _gains(0.3, (600.0, 600.0))[None], 0.5, horizon=horizon, dt=0.01).departed[0]
