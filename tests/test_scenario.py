@@ -38,6 +38,8 @@ def test_explicit_matrices_are_kept():
     ({"controller": {"type": "pid"}}, "scenario.controller.type"),
     ({"controller": {"K": [1, 2]}}, "scenario.controller.K"),
     ({"controller": {"D": [1, 2, "x"]}}, "scenario.controller.D"),
+    ({"controller": {"K": [-1500, 1500, 327]}}, "scenario.controller.K must be >= 0"),  # was a hang
+    ({"controller": {"D": [0, -1, 0]}}, "scenario.controller.D must be >= 0"),
     ({"initial": {"quaternion": [1, 1, 0, 0]}}, "scenario.initial.quaternion"),
     ({"initial": {"quaternion": [1, 0, 0]}}, "scenario.initial.quaternion"),
     ({"initial": {"mass_position": [0, 0, 0.76]}}, "scenario.initial.mass_position"),

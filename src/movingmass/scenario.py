@@ -172,8 +172,16 @@ def parse_scenario(data: dict) -> Scenario:
     c = d["controller"]
     if c["type"] not in CONTROLLER_TYPES:
         raise ValueError(f"scenario.controller.type must be one of {CONTROLLER_TYPES}, got {c['type']!r}")
-    controller = ControllerSpec(c["type"], tuple(_vec("scenario.controller.K", c["K"])),
-                                tuple(_vec("scenario.controller.D", c["D"])))
+    gains = {}
+    for key, unit in (("K", "N/m"), ("D", "N s/m")):
+        g = _vec(f"scenario.controller.{key}", c[key])
+        # u = -K r - D r-dot: a negative spring pushes the mass out of the hull (the reference
+        # model has no walls: 2 km away within 1 s at K = -1500 N/m, and DOP853 grinds to a
+        # halt); negative damping pumps energy in. Neither is the paper's controller.
+        if np.any(g < 0):
+            raise ValueError(f"scenario.controller.{key} must be >= 0 [{unit}] per axis, got {g.tolist()}")
+        gains[key] = tuple(g)
+    controller = ControllerSpec(c["type"], gains["K"], gains["D"])
 
     i = d["initial"]
     quat = _vec("scenario.initial.quaternion", i["quaternion"], (4,))
