@@ -27,6 +27,11 @@ def test_reference_run_writes_the_contract(tmp_path, capsys):
     np.testing.assert_allclose(data["position"][-1], summary["final_position"])
     # u = 0 conserves H1: the summary's drift is the integrator's, near round-off.
     assert summary["energy_drift"] < 1e-9 * summary["energy_scale"]
+    # ... but nothing holds the mass, and the reference has no hull walls: it falls relative to
+    # the hull at g + mbar g / (m_b + Theta_22,3) = 11.3 m/s^2 from r3 = 0.3 m, 6 deg off the
+    # axis, and crosses the ellipsoid at 0.270-0.274 s by hand (hull rotation neglected): the
+    # summary must say so (first 10-ms sample outside: 0.28 s).
+    assert 0.27 < summary["mass_left_hull_at"] <= 0.29
 
 
 def test_t_final_override_and_bad_output(tmp_path, capsys):

@@ -15,6 +15,13 @@ def tilt_deg(quaternion: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(gamma_of(quaternion)[..., 2], -1.0, 1.0)))
 
 
+def _first_exit(scenario: Scenario, t: np.ndarray, r: np.ndarray):
+    """First sample time [s] with r_mbar outside the hull ellipsoid, or None."""
+    v = scenario.vehicle
+    outside = np.sum(((r - v.hull_centre) / v.semi_axes) ** 2, axis=-1) >= 1.0
+    return float(t[np.argmax(outside)]) if np.any(outside) else None
+
+
 def summarize(scenario: Scenario, t: np.ndarray, states: State) -> dict:
     """A JSON-ready summary; the energy drift is given only for conservative controllers."""
     p = scenario.vehicle.arrays()
@@ -28,6 +35,9 @@ def summarize(scenario: Scenario, t: np.ndarray, states: State) -> dict:
         "final_tilt_deg": float(tilt[-1]),
         "max_tilt_deg": float(tilt.max()),
         "max_mass_offset": float(np.abs(states.mass_position - states.mass_position[0]).max()),
+        # The reference model has no hull walls (the MuJoCo model's sliders stop the mass): say
+        # when the point mass first left the hull ellipsoid, so such a run is not read as physics.
+        "mass_left_hull_at": _first_exit(scenario, t, states.mass_position),
         "casimir_drift": np.abs(cas - cas[0]).max(axis=0).tolist(),
     }
     if scenario.controller.type in ("potential_shaping", "none"):
