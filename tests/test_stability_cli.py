@@ -62,6 +62,8 @@ def test_simulate_adds_the_nonlinear_verdict(capsys):
     (["--k", "-5", "100"], "--k gains must be positive"),
     (["--speed", "nan"], "--speed"),
     (["--simulate", "--horizon", "-1"], "--horizon"),
+    (["--model", "mujoco"], "add --simulate"),   # was silently ignored
+    (["--horizon", "50"], "add --simulate"),
 ])
 def test_bad_inputs_are_clear_errors(capsys, argv, msg):
     rc, out, err = _run(capsys, "stability", *argv)

@@ -29,9 +29,10 @@ def register(sub) -> None:
     p.add_argument("--gamma", type=float, help="mass offset gamma [m] below the origin (sets k3 = mbar g / gamma)")
     p.add_argument("--k", type=float, nargs=2, metavar=("K1", "K2"), help="lateral gains k1 k2 [N/m]")
     p.add_argument("--simulate", action="store_true", help="also run the nonlinear tilt test (batch RK4)")
-    p.add_argument("--horizon", type=float, default=200.0, help="nonlinear horizon [s] (default 200)")
-    p.add_argument("--model", choices=("rk4", "mujoco"), default="rk4",
-                   help="nonlinear model: rk4 (batch RK4 on equations (2)) or mujoco (the MuJoCo model)")
+    p.add_argument("--horizon", type=float, help="nonlinear horizon [s] (default 200; needs --simulate)")
+    p.add_argument("--model", choices=("rk4", "mujoco"),
+                   help="nonlinear model (needs --simulate): rk4 (batch RK4 on equations (2), the "
+                        "default) or mujoco (the MuJoCo model)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=run_stability)
 
@@ -117,6 +118,12 @@ def analyze(params, K, speed: float) -> dict:
 
 
 def run_stability(args) -> int:
+    given = [flag for flag, value in (("--horizon", args.horizon), ("--model", args.model)) if value is not None]
+    if given and not args.simulate:
+        verb = "apply" if len(given) > 1 else "applies"
+        raise ValueError(f"{' and '.join(given)} {verb} only to the nonlinear run: add --simulate")
+    args.horizon = 200.0 if args.horizon is None else args.horizon
+    args.model = args.model or "rk4"
     params, K, speed = resolve(args)
     out = analyze(params, K, speed)
     if args.simulate:
