@@ -13,17 +13,16 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from ._atomic import check_writable
 from ._cmd_simulate import _progress_bar, write_npz
-from ._linalg import quat_angle
 from .scenario import default_scenario
 from .summary import summarize
+from .validation import BOUNDS, max_errors
 
-# The bar of the MuJoCo model (RK4, dt = 1 ms, 20 s) against the reference: issue 3 and
-# docs/validation.md; RK4's truncation error at this step is ~1e-10, so 1e-8 has margin.
-BOUNDS = {"position_m": 1e-8, "orientation_rad": 1e-8, "mass_position_m": 1e-8}
+# Display units of validation.max_errors' quantities.
+UNITS = {"position": "m", "orientation": "rad", "mass_position": "m", "velocity": "m/s",
+         "angular_velocity": "rad/s", "mass_velocity": "m/s"}
 
 
 def register(sub) -> None:
@@ -33,17 +32,6 @@ def register(sub) -> None:
     p.add_argument("--no-video", action="store_true", help="skip the videos")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.set_defaults(func=run)
-
-
-def errors(ref, sim) -> dict:
-    """Max over time of |MuJoCo - reference| per quantity."""
-    return {
-        "position_m": float(np.linalg.norm(sim.position - ref.position, axis=-1).max()),
-        "orientation_rad": float(quat_angle(sim.quaternion, ref.quaternion).max()),
-        "mass_position_m": float(np.linalg.norm(sim.mass_position - ref.mass_position, axis=-1).max()),
-        "velocity_m_s": float(np.linalg.norm(sim.velocity - ref.velocity, axis=-1).max()),
-        "angular_velocity_rad_s": float(np.linalg.norm(sim.angular_velocity - ref.angular_velocity, axis=-1).max()),
-    }
 
 
 def _output_dirs(dirs: dict) -> None:
@@ -81,7 +69,7 @@ def run(args) -> int:
             close()
         timings[name] = round(time.perf_counter() - start, 2)
         write_npz(args.out_dir / f"example_{name}.npz", t, runs[name], scenario)
-    err = errors(runs["reference"], runs["mujoco"])
+    err = max_errors(runs["reference"], runs["mujoco"])
     hydro = default_backend()  # what simulate_scenario's "auto" chose
     plot = args.out_dir / "example.png"
     plot_example(t, runs["reference"], runs["mujoco"], plot,
@@ -111,7 +99,7 @@ def run(args) -> int:
         for k, v in err.items():
             bound = BOUNDS.get(k)
             mark = "" if bound is None else f"  (bound {bound:.0e}: {'ok' if v <= bound else 'EXCEEDED'})"
-            print(f"  MuJoCo ({hydro}) - reference, max {k}: {v:.3e}{mark}")
+            print(f"  MuJoCo ({hydro}) - reference, max {k} [{UNITS[k]}]: {v:.3e}{mark}")
         print("  wrote " + ", ".join(summary["outputs"]))
     if failed:
         print(f"movingmass example: validation bound exceeded for {failed}", file=sys.stderr)

@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from ._linalg import quat_mul
+from ._linalg import quat_angle
 from .dynamics import State, case1_rhs, case1_to_state, state_to_case1
 from .integrate import reference
 from .params import VehicleParams
@@ -88,20 +88,13 @@ def cases() -> list[Case]:
     ]
 
 
-def _rotation_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """Angle [rad] of the rotation q1^-1 q2 between unit quaternions (T, 4) (sign-insensitive);
-    2 atan2(|vector part|, |w|) keeps full precision for tiny angles."""
-    r = quat_mul(q1 * np.array([1.0, -1.0, -1.0, -1.0]), q2)
-    return 2.0 * np.arctan2(np.linalg.norm(r[..., 1:], axis=-1), np.abs(r[..., 0]))
-
-
 def trajectory_errors(ref: State, other: State) -> dict[str, np.ndarray]:
     """Per-sample errors (T,): |db| [m], rotation angle [rad], |dr_mbar| [m], |dv| [m/s],
     |dOmega| [rad/s], |dr_mbar-dot| [m/s]."""
     n = lambda a, b: np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)  # noqa: E731
     return {
         "position": n(ref.position, other.position),
-        "orientation": _rotation_angle(ref.quaternion, other.quaternion),
+        "orientation": quat_angle(ref.quaternion, other.quaternion),
         "mass_position": n(ref.mass_position, other.mass_position),
         "velocity": n(ref.velocity, other.velocity),
         "angular_velocity": n(ref.angular_velocity, other.angular_velocity),
