@@ -10,8 +10,8 @@ atan2(v3, v1) (body e3 down) and glide angle xi = theta - alpha (a dive: xi < 0,
     L = (K_L0 + K_L alpha) V^2   =  m0 g cos(xi)       (across it)
 
 so alpha is the root of f(alpha) = (K_L0 + K_L alpha) tan(theta - alpha) + K_D0 + K_D alpha^2 of
-smallest |alpha| (Leonard & Graver's branch, the one movingmass.analysis.glide.glide_from_pitch
-returns; tests/test_realdata.py checks the two agree), and V^2 = m0 g cos(xi) / (K_L0 + K_L alpha).
+smallest |alpha| on Leonard & Graver's branch (the one movingmass.analysis.glide.glide_from_pitch
+returns; tests/test_realdata_steady.py checks the two agree), and V^2 = m0 g cos(xi) / (K_L0 + K_L alpha).
 The net weight m0 = m - rho (V0 (1 - eps p) + dV) [kg] takes the in-situ density rho, the
 hull's compressibility eps at the gauge pressure p and the pumped volume dV, as gliderflight
 (Merckelbach et al. 2019) does. Where no glide exists at the sample's pitch and weight (pitch
@@ -164,6 +164,11 @@ def steady_flight(pitch, m0, coefficients: dict, gravity: float) -> SteadyFlight
     lift_per_v2 = k["K_L0"] + k["K_L"] * alpha
     with np.errstate(divide="ignore", invalid="ignore"):
         v2 = m0 * gravity * np.cos(xi) / lift_per_v2
-    ok = found & np.isfinite(v2) & (v2 > 0)
+    # Leonard & Graver's branch: at a given glide angle the balance is a quadratic in alpha,
+    # K_D alpha^2 + K_L tan(xi) alpha + K_D0 + K_L0 tan(xi) = 0, and their glide is its root of
+    # smaller |alpha|, on this side of the vertex -K_L tan(xi) / (2 K_D). A root beyond it (a
+    # heavy glider nose up "diving" at 40 deg of attack) is the other branch: no glide there.
+    branch = 2.0 * k["K_D"] * s * alpha <= -s * k["K_L"] * np.tan(xi) * (1.0 + 1e-12)
+    ok = found & branch & np.isfinite(v2) & (v2 > 0)
     speed = np.where(ok, np.sqrt(np.where(ok, v2, 0.0)), 0.0)
     return SteadyFlight(np.where(ok, alpha, 0.0), speed, np.where(ok, xi, theta), ~ok)
