@@ -36,6 +36,8 @@ COMMAND_MODULES = [
     "movingmass.cli.sawtooth",
     "movingmass.cli.sweep",
     "movingmass.cli.train",
+    "movingmass.cli.calibrate",
+    "movingmass.cli.flight",
 ]
 
 

@@ -337,7 +337,9 @@ def read_speed(path) -> tuple[np.ndarray, np.ndarray]:
     """A measured speed through water: (time [s since 1970], speed [m/s]), time increasing.
 
     A .npy of shape (2, n), rows (time, speed) as the comet DVL file U_kalman_datasetIII.npy,
-    or a CSV with the columns time and speed. NaN speeds are kept (no measurement there).
+    or a CSV with the columns time and speed. NaN speeds are kept (no measurement there), and
+    so is a speed <= 0 made NaN: a glider in flight is never at rest in the water, and the comet
+    DVL file stores 0 where the DVL has no estimate (every climb).
     """
     path = _check_files([path])[0]
     if path.suffix.lower() == ".npy":
@@ -354,6 +356,7 @@ def read_speed(path) -> tuple[np.ndarray, np.ndarray]:
         if set(cols) != {"time", "speed"}:
             raise ValueError(f"--speed {path}: expected the columns time, speed, got {list(cols)}")
         t, u = cols["time"], cols["speed"]
+    u = np.where(u > 0, u, np.nan)
     if t.size < 2 or not np.all(np.isfinite(t)):
         raise ValueError(f"--speed {path}: needs at least 2 samples with finite times")
     if np.any(np.diff(t) <= 0):
