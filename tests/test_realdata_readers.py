@@ -78,9 +78,16 @@ def test_profiles_of_the_fixture(comet):
 def test_speed_file_and_interpolation(comet):
     t, u = read_speed(DVL)
     on = speed_on(comet.time, t, u)
-    assert np.isfinite(on).mean() > 0.5
+    # The DVL stores 0 on climbs (no estimate): read as NaN. Dives have their speed.
+    profiles = split_profiles(comet.pressure, (10, 35))
+    for q in profiles:
+        finite = np.isfinite(on[q.index]).mean()
+        assert (finite > 0.9) if q.kind == "dive" else (finite == 0.0), (q, finite)
+    assert np.all(on[np.isfinite(on)] > 0)
     # Linear interpolation between the DVL's samples: exact at its own times.
     inside = (t > comet.time[0]) & (t < comet.time[-1])
+    inside[1:-1] &= np.isfinite(u[:-2]) & np.isfinite(u[1:-1]) & np.isfinite(u[2:])
+    inside[[0, -1]] = False
     np.testing.assert_allclose(speed_on(t[inside], t, u), u[inside], rtol=0, atol=1e-15)
     # A gap longer than 3 median spacings is not bridged.
     tt = np.array([0.0, 1.0, 2.0, 10.0, 11.0])
