@@ -49,6 +49,10 @@ def test_calibrate_json_keys(calibrated):
     assert h["w_r2"] > 0.8 and h["w_rms_smoothed"] < 0.5 * h["w_rms"]
     assert h["speed_rms"] is not None and h["speed_rms"] < 0.1
     assert 1.0 < report["alpha_median_deg"] < 6.0
+    # The static pitch relation from m_battpos and the pump (item 6a): the segment's pitch spans
+    # +-26 deg between dives and climbs; predicted from the battery and the pump within a degree.
+    assert list(report["pitch"]) == ["train_rms_deg", "holdout_rms_deg"]
+    assert 0 < report["pitch"]["holdout_rms_deg"] < 1.0
 
 
 def test_fitted_scenario_is_read_by_glide_and_simulate(calibrated, tmp_path, capsys):

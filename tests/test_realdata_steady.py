@@ -50,3 +50,33 @@ def test_net_buoyancy_terms():
     # m - rho (V0 (1 - eps p) + dV): 20 dbar = 2e5 Pa, eps 5e-10: V0 shrinks by 1e-4.
     m0 = net_buoyancy(70.0, 0.07, 5e-10, np.array([1005.0]), np.array([20.0]), np.array([-100.0]))
     assert m0[0] == pytest.approx(70.0 - 1005.0 * (0.07 * (1 - 1e-4) - 1e-4), rel=1e-15)
+
+
+def test_static_pitch_relation_matches_the_full_equations():
+    """The moment equation of analysis/realdata/pitch.py against the 6-DOF steady glide: at a
+    glide of pitch theta and weight m0, glide_from_pitch solves every equation (the Munk moment,
+    K_M, the pump's buoyancy at x_e, the battery's weight) for the battery position r_p1; the
+    relation, given that position as m_battpos, must predict theta back."""
+    from movingmass.analysis.realdata.data import FlightData
+    from movingmass.analysis.realdata.pitch import INCH, PitchRelation, _held, predict_pitch
+
+    sc = load_scenario(data_dir("scenarios") / "slocum_g2.json")
+    v = sc.vehicle
+    r3 = float(sc.initial.mass_position[2])
+    b0 = 0.75
+    rel = PitchRelation(M3=v.moving_mass * r3, M1_0=-v.moving_mass * INCH * b0, **_held(v))
+    thetas = np.radians([-26.0, -20.0, 22.0, 27.0])
+    m0s = np.array([0.2, 0.15, -0.15, -0.2])
+    battery, drive = [], []
+    for th, m0 in zip(thetas, m0s):
+        g = glide_from_pitch(v, th, m0, mass_z=r3)
+        battery.append(g.mass_position[0] / INCH + b0)
+        drive.append(g.engine_volume * 1e6)   # cc
+    n = thetas.size
+    data = FlightData(time=np.arange(n, dtype=float), pressure=np.zeros(n), pitch=thetas,
+                      buoyancy_drive=np.array(drive), density=np.full(n, v.fluid_density),
+                      battery_position=np.array(battery))
+    got = predict_pitch(rel, data, m0s, v.lift_drag.coefficients, np.arange(n))
+    # The relation's only approximation is none: it is the same moment balance, solved by a
+    # fixed point that converges to round-off (measured ~1e-15 rad).
+    np.testing.assert_allclose(got, thetas, rtol=0, atol=1e-10)

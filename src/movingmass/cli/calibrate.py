@@ -139,13 +139,26 @@ def _holdout(args):
     return out
 
 
-def fitted_scenario(scenario, c: cal.Coefficients) -> dict:
-    """The scenario's JSON with the fitted vehicle (validated: what glide/simulate/render read)."""
+def fitted_scenario(scenario, c: cal.Coefficients, relation=None) -> dict:
+    """The scenario's JSON with the fitted vehicle (validated: what glide/simulate/render read).
+
+    With a static pitch relation, the hull's CG below the CB becomes the one that gives its
+    first moment M3 with the battery at the scenario's initial r_p3: r_g3 = (M3 - mbar r_p3) / m_b.
+    """
     d = scenario.to_dict()
     d["vehicle"] = cal.fitted_vehicle(d["vehicle"], c)
+    if relation is not None:
+        r3 = float(scenario.initial.mass_position[2])
+        cg = list(d["vehicle"]["hull_cg"])
+        cg[2] = (relation.M3 - c.moving_mass * r3) / c.hull_mass
+        d["vehicle"]["hull_cg"] = cg
     d["name"] = f"{scenario.name}_fitted"[:200]
     parse_scenario(d)   # a fit the scenario cannot hold is refused here, before anything is written
     return d
+
+
+def c_total(result) -> float:
+    return result.coefficients.hull_mass + result.coefficients.moving_mass
 
 
 def run(args) -> int:
@@ -167,9 +180,9 @@ def run(args) -> int:
     profiles = split_profiles(data.pressure, window)
     train, holdout = holdout_split(profiles, held)
     start = cal.coefficients_of(scenario.vehicle)
-    result = cal.calibrate(data, pitch, profiles, train, holdout, start, names, weight)
+    result = cal.calibrate(data, pitch, profiles, train, holdout, start, names, weight, scenario.vehicle)
     if args.output is not None:
-        out = fitted_scenario(scenario, result.coefficients)
+        out = fitted_scenario(scenario, result.coefficients, result.pitch_relation)
         with atomic_path(args.output) as tmp:
             tmp.write_text(json.dumps(out, indent=2) + "\n")
     report = result.report
@@ -181,6 +194,10 @@ def run(args) -> int:
                 "alpha_median_deg": report["alpha_median_deg"], "pitch": report["pitch"],
                 "profiles": f"train {report['profiles']['train']}, holdout {report['profiles']['holdout']}",
                 "unidentifiable": report["unidentifiable"]}
+        if result.pitch_relation is not None:
+            rel = result.pitch_relation
+            flat["pitch_relation"] = (f"M3 = {rel.M3:.6g} kg m (CG {1e3 * rel.M3 / (c_total(result)):.3g} mm "
+                                      f"below the CB), battery zero b0 = {rel.battery_zero:.4g} in")
         if args.output is not None:
             flat["wrote"] = str(args.output)
         print_summary(flat, False)

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from movingmass.analysis.realdata.data import FlightData
+from movingmass.analysis.realdata.pitch import PitchRelation, fit_pitch_relation, predict_pitch
 from movingmass.analysis.realdata.profiles import Profile
 from movingmass.analysis.realdata.steady import DBAR, SteadyFlight, net_buoyancy, steady_flight
 from movingmass.params import VehicleParams
@@ -227,12 +228,18 @@ class Calibration:
     train: list
     holdout: list
     report: dict
+    pitch_relation: PitchRelation | None = None
 
 
 def calibrate(data: FlightData, pitch: np.ndarray, profiles: list[Profile], train: list[int],
               holdout: list[int], start: Coefficients, names=DEFAULT_FIT,
-              speed_weight: float = 0.0) -> Calibration:
-    """Fit ``names`` on the training profiles and score train and hold-out (see module doc)."""
+              speed_weight: float = 0.0, vehicle: VehicleParams | None = None) -> Calibration:
+    """Fit ``names`` on the training profiles and score train and hold-out (see module doc).
+
+    With ``vehicle`` (the scenario's) and a battery position in the data, also the static pitch
+    relation (:mod:`.pitch`) on the training profiles: report["pitch"] = {train_rms_deg,
+    holdout_rms_deg} of the pitch predicted from the battery and the pump against the pitch used.
+    """
     names = tuple(names)
     tr = [profiles[k] for k in train]
     ho = [profiles[k] for k in holdout]
@@ -251,7 +258,19 @@ def calibrate(data: FlightData, pitch: np.ndarray, profiles: list[Profile], trai
         "profiles": {"train": list(train), "holdout": list(holdout)},
         "unidentifiable": unidentifiable(jac, names),
     }
-    return Calibration(best, names, flight, w_meas, list(train), list(holdout), report)
+    relation = None
+    if vehicle is not None and data.battery_position is not None:
+        relation = fit_pitch_relation(vehicle, data, pitch, flight, index)
+        m0 = net_buoyancy(best.hull_mass + best.moving_mass, best.displaced_volume, best.compressibility,
+                          data.density, data.pressure, data.buoyancy_drive)
+        k = {n: getattr(best, n) for n in LIFT_NAMES}
+        rms = {}
+        for side, qs in (("train", tr), ("holdout", ho)):
+            idx = np.concatenate([q.index for q in qs])
+            err = predict_pitch(relation, data, m0, k, idx) - pitch[idx]
+            rms[f"{side}_rms_deg"] = float(np.degrees(np.sqrt(np.mean(err ** 2))))
+        report["pitch"] = rms
+    return Calibration(best, names, flight, w_meas, list(train), list(holdout), report, relation)
 
 
 def fitted_vehicle(vehicle_dict: dict, c: Coefficients) -> dict:
