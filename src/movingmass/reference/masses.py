@@ -1,0 +1,388 @@
+"""Case 2 equations of motion with any number of internal masses, force-driven or prescribed.
+
+Woolsey & Leonard (2002) write the vehicle with one internal point mass; Leonard & Graver (2001)
+and Zhang et al. (2013) treat the battery's motion as given. This module generalizes the paper's
+Case 2 form, eq. (6), to n internal bodies i = 1..n in the hull (docs/model.md, "Internal
+masses"), each of mass m_i at body point r_i (body axes):
+
+* a *free* mass is a point mass on three slides driven by an internal force u_i (from the hull,
+  body axes): its r_i and momentum P_i = m_i (v + Omega x r_i + r_i-dot) are state variables;
+* a *prescribed* mass moves along a given path r_i(t) (with r_i-dot, r_i-ddot), whatever force
+  that takes; it may carry an isotropic rotational inertia s_i about its centre that spins with
+  a given angular velocity omega_i(t) relative to the hull (a battery rolled about the long
+  axis). A fixed mass is a prescribed one with a constant path.
+
+With Pi and P the system's total angular momentum about the body origin and total linear
+momentum (body axes), the equations are, with Gamma = R^T k,
+
+    Pi-dot  = Pi x Omega + P x v + g (m_b r_g + sum_i m_i r_i - rho V r_cb - rho dV r_e) x Gamma + T_ext
+    P-dot   = P x Omega + g (m_b + sum_i m_i - rho V - rho dV) Gamma + F_ext
+    r_j-dot = P_j / m_j - v - Omega x r_j                                   (free j)
+    P_j-dot = P_j x Omega + m_j g Gamma + u_j                               (free j)
+
+Internal forces, the prescribed masses' included, cancel in Pi and P (the paper's remark on (6)),
+so the two total-momentum equations hold whatever drives the masses. The velocities follow from
+the momenta by one 6x6 solve:
+
+    A (Omega, v) = (Pi - sum_free r_j x P_j - sum_pres (m_i r_i x r_i-dot + s_i omega_i),
+                    P  - sum_free P_j       - sum_pres m_i r_i-dot)
+    A = M_hull + sum_pres [[s_i I - m_i r_i^ r_i^, m_i r_i^], [-m_i r_i^, m_i I]]
+
+with M_hull the hull/fluid block of the paper's M_1 (J_b + Theta_11, m_b r_g^ + Theta_12; ...).
+
+The state y (14 + 6 n_free,) is (b, q, Pi, P, r_1, P_1, ..., r_k, P_k, dV) over the free masses
+in order: with one free mass it is :mod:`movingmass.reference.equations`' Case 2 state, entry for
+entry. Unbatched (one vehicle); the hull's terms (buoyancy engine off here: dV is held, damping,
+lift/drag) are those of :mod:`movingmass.reference.equations`, evaluated by the same functions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, NamedTuple, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from movingmass._linalg import cross, hat, matvec, normalize, quat_rate, quat_to_mat
+from movingmass.errors import SimulationDiverged
+from movingmass.params import DynamicsArrays
+from movingmass.reference.equations import _add_external, _extra_terms
+from movingmass.reference.integrate import REFERENCE_ATOL, REFERENCE_RTOL
+from movingmass.state import gravity_direction
+
+__all__ = ["FreeMass", "PrescribedMass", "MassSystem", "MassesState", "Path", "Spin",
+           "fixed_path", "state_size", "to_y", "to_state", "rhs", "energy", "casimirs", "zero_control",
+           "prescribed_loads", "actuator_power", "integrate"]
+
+Path = Callable[[float], tuple]   # t -> (r (3,), r-dot (3,), r-ddot (3,)) [m, m/s, m/s^2]
+Spin = Callable[[float], tuple]   # t -> (omega (3,), omega-dot (3,)) relative to the hull [rad/s]
+
+
+@dataclass(frozen=True)
+class FreeMass:
+    """A point mass m [kg] on three slides, driven by the force the model's control gives it."""
+
+    name: str
+    mass: float
+
+
+@dataclass(frozen=True)
+class PrescribedMass:
+    """A mass m [kg] moved along ``path``; optionally an isotropic rotational inertia ``inertia``
+    s [kg m^2] about its centre, spinning at ``spin(t)`` relative to the hull (None: no spin)."""
+
+    name: str
+    mass: float
+    path: Path
+    inertia: float = 0.0
+    spin: Spin | None = None
+
+
+def fixed_path(r) -> Path:
+    """The path of a mass fixed at body point r (3,) [m]."""
+    r = np.array(r, dtype=float)
+    zero = np.zeros(3)
+    return lambda t: (r, zero, zero)
+
+
+class MassesState(NamedTuple):
+    """Physical state with n internal masses (all of them, free and prescribed, in the system's
+    order): position b (3,) [m], quaternion q (4,), angular_velocity Omega (3,) [rad/s], velocity v
+    (3,) [m/s] (body axes), mass_positions r (n, 3) [m], mass_velocities r-dot (n, 3) [m/s]
+    (relative to the hull, body axes), engine_volume dV [m^3]."""
+
+    position: np.ndarray
+    quaternion: np.ndarray
+    angular_velocity: np.ndarray
+    velocity: np.ndarray
+    mass_positions: np.ndarray
+    mass_velocities: np.ndarray
+    engine_volume: float = 0.0
+
+
+Control = Callable[[float, MassesState], np.ndarray]   # -> u (n_free, 3) [N], body axes
+
+
+@dataclass(frozen=True)
+class MassSystem:
+    """A hull with internal masses. ``params``: the vehicle's DynamicsArrays (unbatched), whose
+    ``moving_mass`` must be the total internal mass sum_i m_i (so that its net buoyancy and M_1
+    describe this vehicle); ``masses``: FreeMass / PrescribedMass in order.
+
+    Raises ValueError on a mass <= 0, a negative inertia, duplicate names or a total mass that
+    differs from params.moving_mass.
+    """
+
+    params: DynamicsArrays
+    masses: tuple
+
+    def __post_init__(self):
+        object.__setattr__(self, "masses", tuple(self.masses))
+        names = [m.name for m in self.masses]
+        if len(set(names)) != len(names):
+            raise ValueError(f"internal masses need distinct names, got {names}")
+        for m in self.masses:
+            if not (np.isfinite(m.mass) and m.mass > 0):
+                raise ValueError(f"mass {m.name!r}: mass must be > 0 kg, got {m.mass!r}")
+            if isinstance(m, PrescribedMass) and not (np.isfinite(m.inertia) and m.inertia >= 0):
+                raise ValueError(f"mass {m.name!r}: inertia must be >= 0 kg m^2, got {m.inertia!r}")
+        total = float(sum(m.mass for m in self.masses))
+        mbar = float(self.params.moving_mass)
+        if abs(total - mbar) > 1e-12 * max(mbar, 1.0):
+            raise ValueError(f"the internal masses sum to {total!r} kg but params.moving_mass is "
+                             f"{mbar!r} kg (the vehicle's net buoyancy and M_1 count them)")
+
+    @property
+    def free(self) -> tuple:
+        return tuple(i for i, m in enumerate(self.masses) if isinstance(m, FreeMass))
+
+    @property
+    def prescribed(self) -> tuple:
+        return tuple(i for i, m in enumerate(self.masses) if isinstance(m, PrescribedMass))
+
+
+def state_size(system: MassSystem) -> int:
+    """Length of y: 14 + 6 n_free."""
+    return 14 + 6 * len(system.free)
+
+
+# ----- the layout of y -------------------------------------------------------------------------
+def _parts(y: np.ndarray, k: int):
+    """(b, q, Pi, P, r (k, 3), P_m (k, 3), dV) of y."""
+    pairs = y[13:13 + 6 * k].reshape(k, 2, 3)
+    return y[0:3], y[3:7], y[7:10], y[10:13], pairs[:, 0], pairs[:, 1], y[13 + 6 * k]
+
+
+def _pack(b, q, pi, pp, r, pm, dv) -> np.ndarray:
+    pairs = np.stack([r, pm], axis=1).reshape(-1)
+    return np.concatenate([b, q, pi, pp, pairs, [dv]])
+
+
+def _paths(system: MassSystem, t: float):
+    """Prescribed masses' (index, m, r, r-dot, r-ddot, s, omega, omega-dot)."""
+    out = []
+    for i in system.prescribed:
+        m = system.masses[i]
+        r, rd, rdd = (np.asarray(x, dtype=float) for x in m.path(t))
+        om, omd = (np.zeros(3), np.zeros(3)) if m.spin is None else (np.asarray(x, dtype=float) for x in m.spin(t))
+        out.append((i, m.mass, r, rd, rdd, m.inertia, om, omd))
+    return out
+
+
+def _hull_block(p: DynamicsArrays) -> np.ndarray:
+    """M_hull (6, 6): the hull and fluid block of M_1 (the internal masses apart)."""
+    return p.M1[:6, :6]
+
+
+def _point_block(m: float, r: np.ndarray, s: float = 0.0) -> np.ndarray:
+    """The 6x6 inertia, about the body origin in (Omega, v) order, of a mass m at r rigidly
+    carried by the hull, plus an isotropic rotational inertia s."""
+    rh = hat(r)
+    out = np.zeros((6, 6))
+    out[:3, :3] = s * np.eye(3) - m * rh @ rh
+    out[:3, 3:] = m * rh
+    out[3:, :3] = -m * rh
+    out[3:, 3:] = m * np.eye(3)
+    return out
+
+
+def _solve_velocities(system: MassSystem, pi, pp, r, pm, paths):
+    """(Omega, v, A, rhs) from the momenta: A (Omega, v) = rhs (see the module docstring)."""
+    a = _hull_block(system.params).copy()
+    b_pi = pi - np.sum(cross(r, pm), axis=0)
+    b_p = pp - np.sum(pm, axis=0)
+    for _, m, ri, rdi, _, s, om, _ in paths:
+        a += _point_block(m, ri, s)
+        b_pi = b_pi - m * cross(ri, rdi) - s * om
+        b_p = b_p - m * rdi
+    eta = np.linalg.solve(a, np.concatenate([b_pi, b_p]))
+    return eta[:3], eta[3:], a
+
+
+def _free_masses(system: MassSystem) -> np.ndarray:
+    return np.array([system.masses[i].mass for i in system.free]).reshape(-1, 1)
+
+
+def to_state(system: MassSystem, t: float, y: np.ndarray) -> MassesState:
+    """The physical state at time t of y (every mass, in the system's order)."""
+    k = len(system.free)
+    b, q, pi, pp, r, pm, dv = _parts(np.asarray(y, dtype=float), k)
+    paths = _paths(system, t)
+    omega, v, _ = _solve_velocities(system, pi, pp, r, pm, paths)
+    n = len(system.masses)
+    rs, rds = np.zeros((n, 3)), np.zeros((n, 3))
+    if k:
+        rs[list(system.free)] = r
+        rds[list(system.free)] = pm / _free_masses(system) - v - cross(omega, r)
+    for i, _, ri, rdi, *_ in paths:
+        rs[i], rds[i] = ri, rdi
+    return MassesState(b.copy(), normalize(q), omega, v, rs, rds, float(dv))
+
+
+def to_y(system: MassSystem, t: float, s: MassesState) -> np.ndarray:
+    """y from a physical state at time t. The prescribed masses' rows of s are ignored (their
+    paths at t are used)."""
+    free = list(system.free)
+    omega, v = np.asarray(s.angular_velocity, float), np.asarray(s.velocity, float)
+    nu = _hull_block(system.params) @ np.concatenate([omega, v])
+    pi, pp = nu[:3].copy(), nu[3:].copy()
+    r = np.asarray(s.mass_positions, float).reshape(-1, 3)[free]
+    rd = np.asarray(s.mass_velocities, float).reshape(-1, 3)[free]
+    pm = _free_masses(system) * (v + cross(omega, r) + rd)
+    bodies = [(m, ri, rdi, 0.0, np.zeros(3)) for m, ri, rdi in zip(_free_masses(system)[:, 0], r, rd)]
+    bodies += [(m, ri, rdi, si, om) for _, m, ri, rdi, _, si, om, _ in _paths(system, t)]
+    for m, ri, rdi, si, om in bodies:
+        pm_i = m * (v + cross(omega, ri) + rdi)
+        pi += cross(ri, pm_i) + si * (omega + om)
+        pp += pm_i
+    return _pack(np.asarray(s.position, float), normalize(np.asarray(s.quaternion, float)), pi, pp,
+                 r, pm, float(s.engine_volume))
+
+
+def _moment(system: MassSystem, t, r_free, paths) -> np.ndarray:
+    """g sum_i m_i r_i (3,): the internal masses' weight moment about the body origin."""
+    g = float(system.params.gravity)
+    out = g * np.sum(_free_masses(system) * r_free, axis=0)
+    for _, m, ri, *_ in paths:
+        out = out + g * m * ri
+    return out
+
+
+def zero_control(t, s: MassesState) -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+def rhs(t: float, y: np.ndarray, system: MassSystem, control: Control | None = None) -> np.ndarray:
+    """dy/dt (state_size,) of the equations in the module docstring. control(t, MassesState) ->
+    u (n_free, 3) [N] on the free masses (None: u = 0). dV-dot = 0 (the engine holds its volume)."""
+    p = system.params
+    k = len(system.free)
+    b, q, pi, pp, r, pm, dv = _parts(np.asarray(y, dtype=float), k)
+    paths = _paths(system, t)
+    omega, v, _ = _solve_velocities(system, pi, pp, r, pm, paths)
+    if control is None or k == 0:
+        u = np.zeros((k, 3))
+    else:
+        u = np.asarray(control(t, to_state(system, t, y)), dtype=float).reshape(k, 3)
+    gam = gravity_direction(q)
+    g = float(p.gravity)
+    extra, net, t_ext, f_ext = _extra_terms(omega, v, p, dv)
+    moment = p.gravity_moment + _moment(system, t, r, paths)
+    if extra is not None:
+        moment = moment + extra
+    dpi = cross(pi, omega) + cross(pp, v) + cross(moment, gam)
+    dp = cross(pp, omega)
+    dpi, dp = _add_external(dpi, dp, gam, net, t_ext, f_ext)
+    rdot = pm / _free_masses(system) - v - cross(omega, r) if k else np.zeros((0, 3))
+    dpm = cross(pm, omega) + _free_masses(system) * g * gam + u if k else np.zeros((0, 3))
+    return _pack(matvec(quat_to_mat(q), v), quat_rate(q, omega), dpi, dp, rdot, dpm, 0.0)
+
+
+# ----- energy, Casimirs and the work of the prescribed motion ----------------------------------
+def _energy(system: MassSystem, s: MassesState, t) -> float:
+    p = system.params
+    omega, v = np.asarray(s.angular_velocity, float), np.asarray(s.velocity, float)
+    eta = np.concatenate([omega, v])
+    kinetic = 0.5 * eta @ _hull_block(p) @ eta
+    for m, r, rd in zip(system.masses, s.mass_positions, s.mass_velocities):
+        vm = v + np.cross(omega, r) + rd
+        kinetic += 0.5 * m.mass * vm @ vm
+        if isinstance(m, PrescribedMass) and m.inertia:
+            om = np.zeros(3) if (m.spin is None or t is None) else np.asarray(m.spin(t)[0], float)
+            w = omega + om
+            kinetic += 0.5 * m.inertia * w @ w
+    gam = gravity_direction(np.asarray(s.quaternion, float))
+    g = float(p.gravity)
+    rho_dv = float(p.fluid_density) * float(s.engine_volume)
+    mom = (float(p.hull_mass) * p.hull_cg - float(p.displaced_mass) * p.hull_centre
+           - rho_dv * p.engine_position
+           + sum(m.mass * np.asarray(r, float) for m, r in zip(system.masses, s.mass_positions)))
+    potential = g * (float(p.net_buoyancy) - rho_dv) * s.position[2] - g * gam @ mom
+    return float(kinetic + potential)
+
+
+def energy(system: MassSystem, t: float, y: np.ndarray) -> float:
+    """Total mechanical energy [J] at time t of y: the kinetic energy of hull, fluid, masses and
+    spins (velocities relative to the water) plus the potential of gravity and buoyancy (that of
+    :func:`movingmass.reference.equations.total_energy`, with sum_i m_i r_i for mbar r)."""
+    return _energy(system, to_state(system, t, y), t)
+
+
+def casimirs(y: np.ndarray) -> np.ndarray:
+    """(|P|^2 / 2, Gamma . P, |Gamma|^2 / 2) (3,) of y: conserved, whatever drives the masses,
+    when no external force acts on the system (neutral, no damping or lift/drag)."""
+    y = np.asarray(y, dtype=float)
+    pp, gam = y[10:13], gravity_direction(y[3:7])
+    return np.array([0.5 * pp @ pp, gam @ pp, 0.5 * gam @ gam])
+
+
+def prescribed_loads(system: MassSystem, t: float, y: np.ndarray, control: Control | None = None):
+    """The force u_i (3,) [N] and torque tau_i (3,) [N m] that the hull exerts on each prescribed
+    mass to keep it on its path: a list of (index, u_i, tau_i), body axes.
+
+    From Newton's law for the mass in the rotating frame, u_i = P_i-dot - P_i x Omega - m_i g Gamma
+    with P_i = m_i (v + Omega x r_i + r_i-dot), and for its spin tau_i = s_i (Omega-dot + omega_i-dot)
+    + Omega x s_i omega_i. (Omega-dot, v-dot) come from differentiating A (Omega, v) = rhs:
+    A eta-dot = rhs-dot - A-dot eta.
+    """
+    k = len(system.free)
+    y = np.asarray(y, dtype=float)
+    b, q, pi, pp, r, pm, dv = _parts(y, k)
+    paths = _paths(system, t)
+    omega, v, a = _solve_velocities(system, pi, pp, r, pm, paths)
+    ydot = rhs(t, y, system, control)
+    _, _, dpi, dp, rdot, dpm, _ = _parts(ydot, k)
+    db_pi = dpi - np.sum(cross(rdot, pm) + cross(r, dpm), axis=0)
+    db_p = dp - np.sum(dpm, axis=0)
+    adot_eta = np.zeros(6)
+    for _, m, ri, rdi, rddi, s, om, omd in paths:
+        db_pi = db_pi - m * np.cross(ri, rddi) - s * omd
+        db_p = db_p - m * rddi
+        w = v + np.cross(omega, ri)
+        adot_eta[:3] += m * (np.cross(rdi, w) + np.cross(ri, np.cross(omega, rdi)))
+        adot_eta[3:] += m * np.cross(omega, rdi)
+    eta_dot = np.linalg.solve(a, np.concatenate([db_pi, db_p]) - adot_eta)
+    omd_hull, vd = eta_dot[:3], eta_dot[3:]
+    gam = gravity_direction(q)
+    g = float(system.params.gravity)
+    out = []
+    for i, m, ri, rdi, rddi, s, om, omd in paths:
+        pm_i = m * (v + np.cross(omega, ri) + rdi)
+        dpm_i = m * (vd + np.cross(omd_hull, ri) + np.cross(omega, rdi) + rddi)
+        u = dpm_i - np.cross(pm_i, omega) - m * g * gam
+        tau = s * (omd_hull + omd) + np.cross(omega, s * om)
+        out.append((i, u, tau))
+    return out
+
+
+def actuator_power(system: MassSystem, t: float, y: np.ndarray, control: Control | None = None) -> float:
+    """Power [W] the internal actuators put in: sum_free u_j . r_j-dot + sum_pres (u_i . r_i-dot +
+    tau_i . omega_i). Without external forces dE/dt equals it (see tests/test_reference_masses.py)."""
+    s = to_state(system, t, y)
+    power = 0.0
+    if control is not None and system.free:
+        u = np.asarray(control(t, s), dtype=float).reshape(-1, 3)
+        power += float(np.sum(u * s.mass_velocities[list(system.free)]))
+    for i, u, tau in prescribed_loads(system, t, y, control):
+        m = system.masses[i]
+        om = np.zeros(3) if m.spin is None else np.asarray(m.spin(t)[0], float)
+        power += float(u @ s.mass_velocities[i] + tau @ om)
+    return power
+
+
+def integrate(system: MassSystem, y0, t, control: Control | None = None,
+              rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL) -> np.ndarray:
+    """y at the sample times t (T,), shape (T, state_size), by DOP853 (the reference integrator's
+    method and tolerances, :mod:`movingmass.reference.integrate`). SimulationDiverged on failure."""
+    t = np.asarray(t, dtype=float)
+    y0 = np.asarray(y0, dtype=float)
+    if y0.shape != (state_size(system),):
+        raise ValueError(f"y0 must have shape ({state_size(system)},), got {y0.shape}")
+    sol = solve_ivp(lambda s, y: rhs(s, y, system, control), (t[0], t[-1]), y0, method="DOP853",
+                    t_eval=t, rtol=rtol, atol=atol)
+    if not sol.success or not np.all(np.isfinite(sol.y)):
+        raise SimulationDiverged(f"the multi-mass reference integration failed: {sol.message}")
+    out = sol.y.T.copy()
+    out[:, 3:7] = normalize(out[:, 3:7])
+    return out
