@@ -127,3 +127,33 @@ def test_kinds_and_refusals():
     ref = '<body name="r"><joint name="jr" type="slide" ref="0.1"/><geom size="0.01"/></body>'
     with pytest.raises(ValueError, match="'jr' of internal body 'r' has ref"):
         read_mechanism(mujoco.MjModel.from_xml_string(xml % ref))
+
+
+def test_arrays_by_body_name():
+    """One entry per internal body, named without the vehicle's prefix; for today's vehicle the
+    body 'mass' gives today's mass_position and mass_velocity (VehicleLayout's, to round-off of
+    MuJoCo's kinematics: 1e-15 m)."""
+    spec = build_multi_spec([("v1/", VehicleParams(), (0, 0, 0))], "none")
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    lay = VehicleLayout(m, "v1/")
+    rng = np.random.default_rng(4)
+    q = rng.normal(size=4)
+    d.qpos[lay.qpos_free] = np.concatenate([rng.normal(size=3), q / np.linalg.norm(q)])
+    d.qvel[:] = rng.normal(size=m.nv)
+    d.qpos[lay.qpos_slide] = (0.01, -0.02, 0.2)
+    mujoco.mj_forward(m, d)
+    arrays = read_mechanism(m, "v1/").arrays(m, d)
+    assert sorted(arrays) == ["internal/mass/joint_velocities", "internal/mass/joints",
+                              "internal/mass/position", "internal/mass/velocity"]
+    s = lay.get_state(d)
+    np.testing.assert_allclose(arrays["internal/mass/position"], s.mass_position, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(arrays["internal/mass/velocity"], s.mass_velocity, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(arrays["internal/mass/joints"], s.mass_position)
+
+    m = load("eccentric_battery")
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    arrays = read_mechanism(m).arrays(m, d)
+    assert "internal/ballast/position" in arrays and "internal/ballast/joints" not in arrays
+    assert arrays["internal/battery/joints"].shape == (2,)

@@ -92,13 +92,14 @@ class InternalBody:
 @dataclass(frozen=True)
 class Mechanism:
     """The hull (body id ``hull``, name ``hull_name``; free-joint addresses ``qpos_free`` (7,),
-    ``dof_free`` (6,)) and its internal ``bodies`` in model order."""
+    ``dof_free`` (6,)) and its internal ``bodies`` in model order; ``prefix`` the vehicle's."""
 
     hull: int
     hull_name: str
     qpos_free: np.ndarray
     dof_free: np.ndarray
     bodies: tuple
+    prefix: str = ""
 
     def __getitem__(self, name: str) -> InternalBody:
         for b in self.bodies:
@@ -140,6 +141,23 @@ class Mechanism:
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b.id, res, 0)
             rel = res[3:] - v0 - np.cross(omega, d.xipos[b.id] - d.xpos[self.hull])
             out[k] = rel @ R
+        return out
+
+    def arrays(self, m: mujoco.MjModel, d: mujoco.MjData) -> dict:
+        """The internal bodies' state by name (docs/model.md, "Internal mechanisms in MJCF"):
+        ``internal/<name>/position`` r_i (3,) [m] and ``internal/<name>/velocity`` r_i-dot (3,)
+        [m/s] (centre of mass, hull axes, relative to the hull), and for a body with joints
+        ``internal/<name>/joints`` (k,) and ``internal/<name>/joint_velocities`` (k,) (qpos and
+        qvel of its joints in model order [m or rad, m/s or rad/s]). <name> is the body's name
+        without the vehicle's prefix. Needs mj_forward (positions and d.cvel)."""
+        out = {}
+        r, rd = self.positions(d), self.velocities(m, d)
+        for k, b in enumerate(self.bodies):
+            key = "internal/" + b.name[len(self.prefix):] + "/"
+            out[key + "position"], out[key + "velocity"] = r[k], rd[k]
+            if b.joints:
+                out[key + "joints"] = d.qpos[b.qpos].copy()
+                out[key + "joint_velocities"] = d.qvel[b.dofs].copy()
         return out
 
     def angular_velocities(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
@@ -259,4 +277,4 @@ def read_mechanism(m: mujoco.MjModel, prefix: str = "") -> Mechanism:
                                    m.body_inertia[b].copy(), _name(m, O.mjOBJ_BODY, m.body_parentid[b]),
                                    tuple(joints), actuators))
     return Mechanism(hull, _name(m, O.mjOBJ_BODY, hull), m.jnt_qposadr[jnt] + np.arange(7),
-                     m.jnt_dofadr[jnt] + np.arange(6), tuple(bodies))
+                     m.jnt_dofadr[jnt] + np.arange(6), tuple(bodies), prefix)
