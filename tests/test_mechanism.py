@@ -21,7 +21,7 @@ def load(name: str) -> mujoco.MjModel:
     return read_template(FIXTURES / f"{name}.xml").compile()
 
 
-@pytest.mark.parametrize("model", ["movingmass", "glider"])
+@pytest.mark.parametrize("model", ["movingmass", "glider", "slocum"])
 def test_todays_vehicles_are_one_mass_on_three_slides(model):
     m = read_template(template_path(model)).compile()
     mech = read_mechanism(m)
