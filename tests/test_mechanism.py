@@ -157,3 +157,44 @@ def test_arrays_by_body_name():
     arrays = read_mechanism(m).arrays(m, d)
     assert "internal/ballast/position" in arrays and "internal/ballast/joints" not in arrays
     assert arrays["internal/battery/joints"].shape == (2,)
+
+
+def test_per_body_initial_state_and_set_points():
+    m = load("eccentric_battery")
+    mech = read_mechanism(m)
+    battery = mech["battery"]
+    d = mujoco.MjData(m)
+    mech.set_bodies(d, {"battery": {"joints": [0.1, 0.7], "joint_velocities": [0.01, -0.2]}})
+    np.testing.assert_array_equal(d.qpos[battery.qpos], [0.1, 0.7])
+    np.testing.assert_array_equal(d.qvel[battery.dofs], [0.01, -0.2])
+    mech.set_points(d, {"battery": [0.05, -0.4]})
+    assert [d.ctrl[a.id] for a in battery.actuators] == [0.05, -0.4]
+    # the model's own servos take the battery to its set-point, up to a proportional servo's
+    # offset under load: at most the battery's weight over kp (8 kg g / 2000 N/m = 0.039 m along
+    # the slide; 8 kg g 0.05 m / 50 N m/rad = 0.078 rad in roll), after 20 s (overdamped, ~0.1 s)
+    for _ in range(20000):
+        mujoco.mj_step(m, d)
+    error = np.abs(d.qpos[battery.qpos] - [0.05, -0.4])
+    assert error[0] <= 8 * 9.81 / 2000 and error[1] <= 8 * 9.81 * 0.05 / 50, error
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda mech, d: mech.set_bodies(d, {"batery": {"joints": [0, 0]}}),
+     "initial.masses: no internal body 'batery'; the model has \\['ballast', 'battery'\\]"),
+    (lambda mech, d: mech.set_bodies(d, {"ballast": {"joints": []}}), "initial.masses.ballast.joints: body 'ballast' is fixed"),
+    (lambda mech, d: mech.set_bodies(d, {"battery": {"joints": [0.1]}}), "initial.masses.battery.joints must be 2 finite"),
+    (lambda mech, d: mech.set_bodies(d, {"battery": {"joints": [0.5, 0]}}), "0.5 is outside joint 'pitch_drive'"),
+    (lambda mech, d: mech.set_bodies(d, {"battery": {"joint_velocities": [0, "x"]}}), "joint_velocities must be 2 finite"),
+    (lambda mech, d: mech.set_bodies(d, {"battery": {"angle": 1}}), "must be an object with 'joints'"),
+    (lambda mech, d: mech.set_points(d, {"ballast": [1]}), "controller.setpoints.ballast: body 'ballast' has no actuators"),
+    (lambda mech, d: mech.set_points(d, {"battery": [0, float("nan")]}), "controller.setpoints.battery must be 2 finite"),
+])
+def test_per_body_refusals_name_the_field_and_write_nothing(call, message):
+    m = load("eccentric_battery")
+    mech = read_mechanism(m)
+    d = mujoco.MjData(m)
+    before = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy())
+    with pytest.raises(ValueError, match=message):
+        call(mech, d)
+    for a, b in zip(before, (d.qpos, d.qvel, d.ctrl)):
+        np.testing.assert_array_equal(a, b)

@@ -160,6 +160,71 @@ class Mechanism:
                 out[key + "joint_velocities"] = d.qvel[b.dofs].copy()
         return out
 
+    # ----- per-body initial state and set-points, by name ------------------------------------
+    def _body(self, name: str, where: str) -> InternalBody:
+        for b in self.bodies:
+            if b.name[len(self.prefix):] == name:
+                return b
+        known = [b.name[len(self.prefix):] for b in self.bodies]
+        raise ValueError(f"{where}: no internal body {name!r}; the model has {known}")
+
+    def set_bodies(self, d: mujoco.MjData, initial: dict, where: str = "initial.masses") -> None:
+        """Write each named body's joints into d: initial = {name: {"joints": [k],
+        "joint_velocities": [k]}} (either key may be left out: unchanged), [m or rad, m/s or
+        rad/s], one value per joint in model order. Bodies not named are left alone.
+
+        Raises ValueError naming the field (``where``.<name>.<key>) for an unknown body, a fixed
+        body, a wrong length, a non-finite value or a position outside the joint's range; nothing
+        is written then."""
+        writes = []
+        for name, fields in initial.items():
+            b = self._body(name, where)
+            if not isinstance(fields, dict) or set(fields) - {"joints", "joint_velocities"}:
+                raise ValueError(f"{where}.{name} must be an object with 'joints' and/or "
+                                 f"'joint_velocities', got {fields!r}")
+            for key, addr in (("joints", b.qpos), ("joint_velocities", b.dofs)):
+                if key not in fields:
+                    continue
+                value = np.asarray(fields[key], dtype=float) if _numeric(fields[key]) else None
+                field = f"{where}.{name}.{key}"
+                if not b.joints:
+                    raise ValueError(f"{field}: body {name!r} is fixed (it has no joints)")
+                if value is None or value.shape != (len(b.joints),) or not np.all(np.isfinite(value)):
+                    raise ValueError(f"{field} must be {len(b.joints)} finite numbers (joints "
+                                     f"{[j.name for j in b.joints]}), got {fields[key]!r}")
+                if key == "joints":
+                    for j, x in zip(b.joints, value):
+                        if not j.range[0] <= x <= j.range[1]:
+                            raise ValueError(f"{field}: {float(x)!r} is outside joint {j.name!r}'s range "
+                                             f"{j.range.tolist()}")
+                writes.append((d.qpos if key == "joints" else d.qvel, addr, value))
+        for array, addr, value in writes:
+            array[addr] = value
+
+    def set_points(self, d: mujoco.MjData, setpoints: dict, where: str = "controller.setpoints") -> None:
+        """Set the ctrl of each named body's actuators: setpoints = {name: [one per actuator, in
+        the order of ``InternalBody.actuators``]} (a position servo's target [m or rad], a motor's
+        force or torque [N or N m]). Raises ValueError naming the field for an unknown body, a
+        body without actuators, a wrong length, a non-finite value or one outside the actuator's
+        ctrlrange; nothing is written then."""
+        writes = []
+        for name, values in setpoints.items():
+            b = self._body(name, where)
+            field = f"{where}.{name}"
+            if not b.actuators:
+                raise ValueError(f"{field}: body {name!r} has no actuators")
+            value = np.asarray(values, dtype=float) if _numeric(values) else None
+            if value is None or value.shape != (len(b.actuators),) or not np.all(np.isfinite(value)):
+                raise ValueError(f"{field} must be {len(b.actuators)} finite numbers (actuators "
+                                 f"{[a.name for a in b.actuators]}), got {values!r}")
+            for a, x in zip(b.actuators, value):
+                if not a.ctrlrange[0] <= x <= a.ctrlrange[1]:
+                    raise ValueError(f"{field}: {float(x)!r} is outside actuator {a.name!r}'s ctrlrange "
+                                     f"{a.ctrlrange.tolist()}")
+            writes.append(([a.id for a in b.actuators], value))
+        for ids, value in writes:
+            d.ctrl[ids] = value
+
     def angular_velocities(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
         """omega_i (n, 3) [rad/s]: each body's angular velocity relative to the hull, hull axes."""
         R = quat_to_mat(d.xquat[self.hull])
@@ -171,6 +236,15 @@ class Mechanism:
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b.id, res, 0)
             out[k] = (res[:3] - omega) @ R
         return out
+
+
+def _numeric(x) -> bool:
+    """True for a number or a (nested) list/array of numbers (not bools or strings)."""
+    if isinstance(x, (bool, np.bool_, str, bytes)):
+        return False
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return all(_numeric(v) for v in x)
+    return isinstance(x, (int, float, np.integer, np.floating))
 
 
 def _name(m, obj, i: int) -> str:
