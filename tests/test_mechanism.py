@@ -198,3 +198,77 @@ def test_per_body_refusals_name_the_field_and_write_nothing(call, message):
         call(mech, d)
     for a, b in zip(before, (d.qpos, d.qvel, d.ctrl)):
         np.testing.assert_array_equal(a, b)
+
+
+# ----- reference_system: the same vehicle for movingmass.reference.masses -------------------------
+def test_reference_system_of_todays_vehicle_is_its_vehicle_params():
+    """models/movingmass read back: every DynamicsArrays field equal to VehicleParams()'s (the
+    template is written from it; the hull's 1e-6 kg m^2 given to the mass body comes back)."""
+    from movingmass.mujoco.mechanism import reference_system
+    params, system = reference_system(read_template(template_path("movingmass")).compile())
+    assert [(x.name, x.mass) for x in system.masses] == [("mass", 10.0)]
+    for name, got, want in zip(params.arrays()._fields, params.arrays(), VehicleParams().arrays()):
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15, err_msg=name)
+
+
+def test_reference_system_refusals():
+    from movingmass.mujoco.mechanism import reference_system
+    with pytest.raises(ValueError, match="buoyancy engine 'pump' is not read"):
+        reference_system(read_template(template_path("glider")).compile())
+    m = load("eccentric_battery")
+    with pytest.raises(ValueError, match=r"'battery' \(slide_hinge\) .*give its path \(paths\['battery'\]\)"):
+        reference_system(m)
+    with pytest.raises(ValueError, match=r"paths for unknown bodies \['batery'\]"):
+        reference_system(m, paths={"battery": (None, None), "batery": (None, None)})
+
+
+def _rates_agree(sys_a, sys_b, n_free, t=0.7):
+    """dy/dt of two MassSystems of one vehicle at random states, to round-off (1e-11 of the
+    largest rate: both solve 6x6 systems of condition ~1e3 on momenta ~100)."""
+    from movingmass.reference import masses as mm
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q = rng.normal(size=4)
+        n = len(sys_a.masses)
+        s = mm.MassesState(rng.normal(size=3), q / np.linalg.norm(q), 0.3 * rng.normal(size=3),
+                           rng.normal(size=3), 0.05 * rng.normal(size=(n, 3)), 0.1 * rng.normal(size=(n, 3)))
+        ya = mm.to_y(sys_a, t, s)
+        sb = s._replace(mass_positions=s.mass_positions[:len(sys_b.masses)],
+                        mass_velocities=s.mass_velocities[:len(sys_b.masses)])
+        yb = mm.to_y(sys_b, t, sb)
+        np.testing.assert_allclose(ya, yb, rtol=0, atol=1e-12 * np.abs(ya).max())
+        u = rng.normal(size=(n_free, 3))
+        fa = mm.rhs(t, ya, sys_a, lambda *_: u)
+        fb = mm.rhs(t, yb, sys_b, lambda *_: u)
+        np.testing.assert_allclose(fa, fb, rtol=0, atol=1e-11 * np.abs(fa).max())
+
+
+def test_reference_system_merges_fixed_bodies_into_the_hull():
+    """The eccentric-battery vehicle read from its MJCF (ballast merged into the hull) has the same
+    rates as the same vehicle written by hand with the ballast as a fixed prescribed mass
+    (tests/test_mechanism_validation.py's description): two representations, one vehicle."""
+    from movingmass.mujoco.mechanism import reference_system
+    from movingmass.reference import masses as mm
+    import test_mechanism_validation as V
+    m = load("eccentric_battery")
+    mech = read_mechanism(m)
+    params, system = reference_system(m, paths={"battery": (V._battery_path, V._battery_spin)})
+    assert [x.name for x in system.masses] == ["battery"]
+    assert params.hull_mass == pytest.approx(m.body_mass[mech.hull] + 2.0, rel=1e-15)
+    ballast = mech["ballast"]
+    by_hand = mm.MassSystem(VehicleParams(moving_mass=10.0, hull_inertia=np.diag(m.body_inertia[mech.hull])).arrays(), [
+        mm.PrescribedMass("battery", 8.0, V._battery_path, inertia=0.002, spin=V._battery_spin),
+        mm.PrescribedMass("ballast", 2.0, mm.fixed_path(m.body_pos[ballast.id]), inertia=1e-4)])
+    _rates_agree(by_hand, system, 0)
+
+
+def test_reference_system_of_the_two_mass_vehicle():
+    from movingmass.mujoco.mechanism import reference_system
+    from movingmass.reference import masses as mm
+    m = load("two_mass")
+    params, system = reference_system(m)
+    assert [(x.name, x.mass) for x in system.masses] == [("fore", 6.0), ("aft", 4.0)]
+    J = np.diag(m.body_inertia[1] + 2e-6)
+    by_hand = mm.MassSystem(VehicleParams(moving_mass=10.0, hull_inertia=J).arrays(),
+                            [mm.FreeMass("fore", 6.0), mm.FreeMass("aft", 4.0)])
+    _rates_agree(by_hand, system, 2)

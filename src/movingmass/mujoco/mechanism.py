@@ -352,3 +352,120 @@ def read_mechanism(m: mujoco.MjModel, prefix: str = "") -> Mechanism:
                                    tuple(joints), actuators))
     return Mechanism(hull, _name(m, O.mjOBJ_BODY, hull), m.jnt_qposadr[jnt] + np.arange(7),
                      m.jnt_dofadr[jnt] + np.arange(6), tuple(bodies), prefix)
+
+
+# ----- the reference's description of the same vehicle -------------------------------------------
+def _pose_in_hull(m, hull: int, body: int):
+    """(R (3, 3), p (3,)): body ``body``'s frame in the hull's frame at zero joint displacement."""
+    R, p = np.eye(3), np.zeros(3)
+    chain = []
+    while body != hull:
+        chain.append(body)
+        body = m.body_parentid[body]
+    for b in reversed(chain):
+        p = p + R @ m.body_pos[b]
+        R = R @ quat_to_mat(m.body_quat[b])
+    return R, p
+
+
+def _inertia_in_hull(m, R, b) -> np.ndarray:
+    """Body b's rotational inertia about its centre of mass, in hull axes (3, 3)."""
+    Ri = R @ quat_to_mat(m.body_iquat[b])
+    return Ri @ np.diag(m.body_inertia[b]) @ Ri.T
+
+
+def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = None):
+    """The same vehicle for :mod:`movingmass.reference.masses`: (VehicleParams, MassSystem).
+
+    Read from the model: the hull's mass, CG and inertia, its hydrodynamics (the plugin's config
+    or the callback's text: density, volume, centre, added inertia, damping, lift/drag) and g.
+    Fixed bodies are merged into the hull (mass, CG, inertia: they move with it). A body on three
+    orthogonal slides is a :class:`~movingmass.reference.masses.FreeMass` (a point mass at its
+    centre of mass; its own inertia, which only translates, is merged into the hull's J_b). Any
+    other moving body is a :class:`~movingmass.reference.masses.PrescribedMass` and needs its path
+    in ``paths`` = {name (without prefix): (path, spin or None)}; its inertia must be isotropic (the
+    reference's spinning inertia s_i). Names are the bodies' without the vehicle's prefix.
+
+    Raises ValueError naming the body for: no hydrodynamics on the hull, a buoyancy engine (not
+    read yet), gravity not along -z, a body inside a moving body, a moving body without a path,
+    or a prescribed body with an anisotropic inertia.
+    """
+    from movingmass.mujoco.hydro import COEFFICIENTS, HydroDescription
+    from movingmass.params import VehicleParams
+    from movingmass.reference import masses as mm
+
+    paths = {} if paths is None else dict(paths)
+    mech = read_mechanism(m, prefix)
+    hydro = HydroDescription.from_model(m, mech.hull)
+    if hydro is None:
+        raise ValueError(f"body {mech.hull_name!r} carries no hydrodynamics (plugin instance or "
+                         f"callback text)")
+    if hydro.engine:
+        raise ValueError(f"body {mech.hull_name!r}: the buoyancy engine {hydro.engine!r} is not "
+                         f"read into the multi-mass reference yet")
+    g = np.asarray(m.opt.gravity, dtype=float)
+    if g[0] != 0 or g[1] != 0 or not g[2] < 0:
+        raise ValueError(f"the reference needs gravity along -z, the model has {g.tolist()}")
+    h = mech.hull
+    mass = float(m.body_mass[h])
+    Rh = quat_to_mat(m.body_iquat[h])
+    moment = mass * m.body_ipos[h]                       # sum m x about the hull origin
+    J = Rh @ np.diag(m.body_inertia[h]) @ Rh.T           # about the CG, then moved below
+    J = J - mass * _hat(m.body_ipos[h]) @ _hat(m.body_ipos[h])
+    moving_ids = {b.id for b in mech.moving}
+    masses = []
+    for b in mech.bodies:
+        name = b.name[len(prefix):]
+        R, p = _pose_in_hull(m, h, b.id)
+        parent = m.body_parentid[b.id]
+        while parent != h:
+            if parent in moving_ids:
+                raise ValueError(f"internal body {b.name!r} is carried by the moving body "
+                                 f"{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, parent)!r}: "
+                                 f"nested mechanisms are not in the reference")
+            parent = m.body_parentid[parent]
+        c = p + R @ b.ipos
+        I_c = _inertia_in_hull(m, R, b.id)
+        if b.kind == "fixed":
+            mass += b.mass
+            moment = moment + b.mass * c
+            J = J + I_c - b.mass * _hat(c) @ _hat(c)
+        elif b.kind == "three_slides" and name not in paths:
+            masses.append(mm.FreeMass(name, b.mass))
+            J = J + I_c
+        else:
+            if name not in paths:
+                raise ValueError(f"internal body {b.name!r} ({b.kind}) moves on joints the "
+                                 f"reference's free masses do not have: give its path (paths[{name!r}])")
+            if not np.allclose(b.inertia, b.inertia[0], rtol=1e-12, atol=0):
+                raise ValueError(f"internal body {b.name!r}: the reference's prescribed bodies "
+                                 f"have an isotropic inertia, this one has {b.inertia.tolist()}")
+            path, spin = paths.pop(name)
+            masses.append(mm.PrescribedMass(name, b.mass, path, inertia=float(b.inertia[0]), spin=spin))
+    if paths:
+        raise ValueError(f"paths for unknown bodies {sorted(paths)}; the model has "
+                         f"{[b.name[len(prefix):] for b in mech.bodies]}")
+    cg = moment / mass
+    kwargs = {}
+    if hydro.has_damping:
+        kwargs["damping"] = {"linear": hydro.damping_linear.tolist(),
+                             "quadratic": hydro.damping_quadratic.tolist()}
+    if hydro.has_lift_drag:
+        kwargs["lift_drag"] = {"forward_axis": hydro.forward_axis.tolist(),
+                               "down_axis": hydro.down_axis.tolist(),
+                               **dict(zip(COEFFICIENTS, hydro.coefficients.tolist()))}
+    geoms = [gid for gid in range(m.body_geomadr[h], m.body_geomadr[h] + m.body_geomnum[h])
+             if int(m.geom_type[gid]) == int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)]
+    semi_axes = m.geom_size[geoms[0]].copy() if geoms else None
+    params = VehicleParams(
+        **({} if semi_axes is None else {"semi_axes": semi_axes}),
+        fluid_density=hydro.density, gravity=-g[2],
+        moving_mass=float(sum(x.mass for x in masses)), hull_cg=cg, hull_centre=hydro.centre,
+        hull_inertia=0.5 * (J + J.T), added_inertia=hydro.added_inertia,
+        displaced_volume=hydro.volume, hull_mass=mass, **kwargs)
+    return params, mm.MassSystem(params.arrays(), masses)
+
+
+def _hat(x) -> np.ndarray:
+    from movingmass._linalg import hat
+    return hat(np.asarray(x, dtype=float))
