@@ -139,9 +139,11 @@ def _holdout(args):
     return out
 
 
-def fitted_scenario(scenario, c: cal.Coefficients, relation=None) -> dict:
+def fitted_scenario(scenario, c: cal.Coefficients, relation=None, data=None) -> dict:
     """The scenario's JSON with the fitted vehicle (validated: what glide/simulate/render read).
 
+    With ``data`` and a scenario schema that has ``environment.density_profile``, the record's
+    density against depth (1 m bins, calibrate.density_profile_of) becomes the scenario's water.
     With a static pitch relation, the hull's CG below the CB becomes the one that gives its
     first moment M3 with the battery at the scenario's initial r_p3: r_g3 = (M3 - mbar r_p3) / m_b.
     """
@@ -152,6 +154,8 @@ def fitted_scenario(scenario, c: cal.Coefficients, relation=None) -> dict:
         cg = list(d["vehicle"]["hull_cg"])
         cg[2] = (relation.M3 - c.moving_mass * r3) / c.hull_mass
         d["vehicle"]["hull_cg"] = cg
+    if data is not None and "density_profile" in d.get("environment", {}):
+        d["environment"]["density_profile"] = cal.density_profile_of(data, c.gravity)
     d["name"] = f"{scenario.name}_fitted"[:200]
     parse_scenario(d)   # a fit the scenario cannot hold is refused here, before anything is written
     return d
@@ -182,7 +186,7 @@ def run(args) -> int:
     start = cal.coefficients_of(scenario.vehicle)
     result = cal.calibrate(data, pitch, profiles, train, holdout, start, names, weight, scenario.vehicle)
     if args.output is not None:
-        out = fitted_scenario(scenario, result.coefficients, result.pitch_relation)
+        out = fitted_scenario(scenario, result.coefficients, result.pitch_relation, data)
         with atomic_path(args.output) as tmp:
             tmp.write_text(json.dumps(out, indent=2) + "\n")
     report = result.report

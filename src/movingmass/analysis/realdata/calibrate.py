@@ -26,7 +26,8 @@ from movingmass.analysis.realdata.steady import DBAR, SteadyFlight, net_buoyancy
 from movingmass.params import VehicleParams
 
 __all__ = ["FIT_NAMES", "DEFAULT_FIT", "SMOOTHING", "Coefficients", "coefficients_of", "measured_w",
-           "model_flight", "fit", "scores", "unidentifiable", "Calibration", "fitted_vehicle"]
+           "model_flight", "fit", "scores", "unidentifiable", "Calibration", "fitted_vehicle",
+           "density_profile_of"]
 
 # What --fit may name, and the default set (issue 16 item 4).
 FIT_NAMES = ("K_D0", "K_D", "K_L0", "K_L", "hull_mass", "displaced_volume", "compressibility")
@@ -271,6 +272,30 @@ def calibrate(data: FlightData, pitch: np.ndarray, profiles: list[Profile], trai
             rms[f"{side}_rms_deg"] = float(np.degrees(np.sqrt(np.mean(err ** 2))))
         report["pitch"] = rms
     return Calibration(best, names, flight, w_meas, list(train), list(holdout), report, relation)
+
+
+# Rows of the density profile written into a fitted scenario: 1 m bins (a CTD's usual binning),
+# at most the plugin's table size (MAX_PROFILE_ROWS, 256).
+PROFILE_BIN = 1.0   # [m]
+
+
+def density_profile_of(data: FlightData, gravity: float, max_rows: int = 256) -> list:
+    """The record's density against depth, [[depth m, density kg/m^3], ...]: the mean in-situ
+    density of the samples in each PROFILE_BIN-m depth bin (depth = p / (rho g)), at the bin's
+    mean depth, bins without samples left out; coarser bins if more than max_rows would result.
+    ValueError if fewer than 2 bins hold samples."""
+    depth = data.pressure * DBAR / (data.density * gravity)
+    width = PROFILE_BIN
+    while True:
+        k = np.floor(depth / width).astype(int)
+        bins = np.unique(k)
+        if bins.size <= max_rows:
+            break
+        width *= 2.0
+    rows = [[float(depth[k == b].mean()), float(data.density[k == b].mean())] for b in bins]
+    if len(rows) < 2:
+        raise ValueError("the record spans less than two depth bins: no density profile")
+    return rows
 
 
 def fitted_vehicle(vehicle_dict: dict, c: Coefficients) -> dict:
