@@ -113,3 +113,28 @@ def test_refusals_write_nothing(tmp_path, capsys):
     bad.write_text("time,pressure,pitch,buoyancy_drive,density\n1,20,-0.4,-200,1005\n1,21,-0.4,-200,1005\n")
     _refused(["flight", str(bad), "--scenario", SCENARIO, "-o", str(tmp_path / "f.csv")], capsys, tmp_path,
              "duplicated timestamps")
+
+
+def test_a_table_and_a_speed_csv_give_the_binary_files_results(calibrated, tmp_path, capsys):
+    """The same record as a CSV table (the issue's column names and units) and the DVL as a
+    CSV of time, speed: the same report as from the Slocum files."""
+    from movingmass.analysis.realdata.readers import read_data, read_speed
+
+    report, _ = calibrated
+    d = read_data([Path(p) for p in SEGMENT])
+    cols = {"time": d.time, "pressure": d.pressure, "pitch": d.pitch, "buoyancy_drive": d.buoyancy_drive,
+            "density": d.density, "battery_position": d.battery_position}
+    table = tmp_path / "comet.csv"
+    table.write_text(",".join(cols) + "\n" + "\n".join(
+        ",".join(repr(float(v[k])) for v in cols.values()) for k in range(len(d))) + "\n")
+    t, u = read_speed(DVL)
+    speed = tmp_path / "dvl.csv"
+    speed.write_text("time,speed\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in zip(t, u)) + "\n")
+    assert main(["calibrate", str(table), "--scenario", SCENARIO, *COMET, "--speed", str(speed),
+                 "--fit", "K_D0,hull_mass", "--holdout", "second-half", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["profiles"] == report["profiles"]
+    # The same numbers (repr round-trips every float): the same fit to its tolerance.
+    for side in ("train", "holdout"):
+        for key in ("w_rms", "speed_rms"):
+            assert got[side][key] == pytest.approx(report[side][key], rel=1e-9)
