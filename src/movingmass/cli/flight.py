@@ -91,7 +91,7 @@ def plot(path: Path, cols: dict, title: str) -> None:
     a.plot(t, -cols["depth"], color="0.8", lw=0.8, zorder=1)
     sc = a.scatter(t[shown], -cols["depth"][shown], c=smooth_w[shown], s=3, cmap="RdBu_r",
                    vmin=-lim, vmax=lim, zorder=2)
-    fig.colorbar(sc, ax=a, label=f"vertical water velocity [m/s] (up +, {cal.SMOOTHING}-sample mean)")
+    fig.colorbar(sc, ax=a, label=f"water w [m/s] (up +; {cal.SMOOTHING}-sample mean)")
     a.set_ylabel("-depth [m]")
     a.set_title(title)
     w_model = np.where(inside, cols["w_model"], np.nan)
