@@ -9,7 +9,7 @@ import numpy as np
 from movingmass.state import State
 from movingmass.params import VehicleParams
 
-__all__ = ["potential_shaping", "damped_potential_shaping", "hold_mass", "equilibrium", "Theorem51",
+__all__ = ["potential_shaping", "damped_potential_shaping", "hold_mass", "hold_mass_schedule", "volume_servo", "equilibrium", "Theorem51",
            "theorem51", "DOWN_QUATERNION", "actuator_force_limit"]
 
 # Hull orientation with the body 3-axis along gravity (Gamma = e3): a half turn about x.
@@ -67,6 +67,42 @@ def hold_mass(setpoint, feedforward, K, D):
         return u_ff - k * (s.mass_position - r_set) - d * s.mass_velocity
 
     return control
+
+
+def hold_mass_schedule(schedule, feedforward, K, D):
+    """:func:`hold_mass` with a recorded set-point: ``schedule`` rows (t, x, y, z) [s, m],
+    linear between rows, held outside them (a replay's battery position)."""
+    rows = np.asarray(schedule, dtype=float)
+    times, points = rows[:, 0], rows[:, 1:]
+    u_ff = _gains("controller.feedforward", feedforward)
+    k, d = _gains("controller.K", K), _gains("controller.D", D)
+
+    def control(t, s: State) -> np.ndarray:
+        r_set = np.array([np.interp(t, times, points[:, i]) for i in range(3)])
+        return u_ff - k * (s.mass_position - r_set) - d * s.mass_velocity
+
+    return control
+
+
+# The pump's servo to a recorded volume: a first-order follower with this time constant [s]
+# (a Slocum's pump fills 230 cc in ~5 s at full rate, 55 cc/s; 1 s follows the record within the
+# rate bound and adds no stiffness the step could not carry).
+PUMP_TIME_CONSTANT = 1.0
+
+
+def volume_servo(schedule, max_rate: float):
+    """The pump rate [m^3/s] that follows a recorded engine volume: ``schedule`` rows (t, dV)
+    [s, m^3], linear between rows; rate = (dV_rec(t) - dV) / PUMP_TIME_CONSTANT within
+    +-max_rate (what MuJoCo's pump actuator clamps to: the reference sees the same bound)."""
+    rows = np.asarray(schedule, dtype=float)
+    times, volumes = rows[:, 0], rows[:, 1]
+    bound = float(max_rate)
+
+    def pump(t, state) -> float:
+        rate = (np.interp(t, times, volumes) - state.engine_volume) / PUMP_TIME_CONSTANT
+        return float(np.clip(rate, -bound, bound))
+
+    return pump
 
 
 def equilibrium(params: VehicleParams, K, speed: float, position=(0.0, 0.0, 0.0)) -> State:

@@ -23,7 +23,11 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
                      "setpoint": [3] (body, m), "feedforward": [3] (N) (type "hold" only:
                                  u = feedforward - K (r - setpoint) - D r-dot; else [0, 0, 0]),
                      "pump_rate": [[t, rate], ...] (s, m^3/s: the engine's pump, linear between
-                                  breakpoints, held outside them; [] = no pumping)},
+                                  breakpoints, held outside them; [] = no pumping),
+                     "setpoint_schedule": [[t, x, y, z], ...] (s, m; type "hold": a recorded
+                                  set-point, linear between rows; [] = the constant setpoint),
+                     "engine_volume_schedule": [[t, dV], ...] (s, m^3: a recorded engine volume
+                                  the pump follows, control.volume_servo; not with pump_rate)},
       "initial": {"position": [3] (world, m), "quaternion": [w, x, y, z] (body to world),
                   "velocity": [3] (body, m/s), "angular_velocity": [3] (body, rad/s),
                   "mass_position": [3] (body, m), "mass_velocity": [3] (body, m/s),
@@ -56,7 +60,8 @@ from pathlib import Path
 import numpy as np
 
 from movingmass._json import check_object, read_json_file
-from movingmass.control import DOWN_QUATERNION, damped_potential_shaping, hold_mass, potential_shaping
+from movingmass.control import (DOWN_QUATERNION, damped_potential_shaping, hold_mass, hold_mass_schedule,
+                                potential_shaping, volume_servo)
 from movingmass._paths import model_names
 from movingmass.errors import short
 from movingmass.params import VehicleParams, _positive, _vector
@@ -92,6 +97,13 @@ class ControllerSpec:
     pump_rate: tuple = ()
     setpoint: tuple = (0.0, 0.0, 0.0)
     feedforward: tuple = (0.0, 0.0, 0.0)
+    # Recorded schedules (a replay of real data, docs/model.md "Schedules"): the "hold" servo's
+    # set-point ((t, x, y, z), ...) [s, m] and the engine's volume ((t, dV), ...) [s, m^3], both
+    # linear between rows and held outside them; empty: none. pump_max_rate: the engine's
+    # max_rate [m^3/s], the servo's bound (set by parse_scenario).
+    setpoint_schedule: tuple = ()
+    engine_volume_schedule: tuple = ()
+    pump_max_rate: float = 0.0
 
     def build(self):
         """The control callable u(t, State) -> (3,) [N]."""
@@ -100,11 +112,15 @@ class ControllerSpec:
         if self.type == "potential_shaping":
             return potential_shaping(self.K)
         if self.type == "hold":
+            if self.setpoint_schedule:
+                return hold_mass_schedule(self.setpoint_schedule, self.feedforward, self.K, self.D)
             return hold_mass(self.setpoint, self.feedforward, self.K, self.D)
         return damped_potential_shaping(self.K, self.D)
 
     def build_pump(self):
         """The pump callable rate(t, State) -> [m^3/s], or None without a schedule."""
+        if self.engine_volume_schedule:
+            return volume_servo(self.engine_volume_schedule, self.pump_max_rate)
         if not self.pump_rate:
             return None
         times, rates = (np.array(col, dtype=float) for col in zip(*self.pump_rate))
@@ -115,9 +131,15 @@ class ControllerSpec:
         return pump
 
     def to_dict(self) -> dict:
-        return {"type": self.type, "K": list(self.K), "D": list(self.D),
-                "pump_rate": [list(bp) for bp in self.pump_rate], "setpoint": list(self.setpoint),
-                "feedforward": list(self.feedforward)}
+        out = {"type": self.type, "K": list(self.K), "D": list(self.D),
+               "pump_rate": [list(bp) for bp in self.pump_rate], "setpoint": list(self.setpoint),
+               "feedforward": list(self.feedforward)}
+        # The schedules only where given: every other scenario's JSON stays as it was.
+        if self.setpoint_schedule:
+            out["setpoint_schedule"] = [list(r) for r in self.setpoint_schedule]
+        if self.engine_volume_schedule:
+            out["engine_volume_schedule"] = [list(r) for r in self.engine_volume_schedule]
+        return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -192,7 +214,8 @@ def _default_dict() -> dict:
         "vehicle": vehicle.to_dict(),
         "controller": {"type": "potential_shaping", "K": [DEFAULT_K12, DEFAULT_K12, k3],
                        "D": [0.0, 0.0, 0.0], "pump_rate": [], "setpoint": [0.0, 0.0, 0.0],
-                       "feedforward": [0.0, 0.0, 0.0]},
+                       "feedforward": [0.0, 0.0, 0.0], "setpoint_schedule": [],
+                       "engine_volume_schedule": []},
         "initial": {"position": [0.0, 0.0, 0.0], "quaternion": quat.tolist(),
                     "velocity": [0.0, 0.0, DEFAULT_SPEED], "angular_velocity": [0.02, -0.01, 0.03],
                     "mass_position": [0.01, -0.005, DEFAULT_GAMMA], "mass_velocity": [0.0, 0.005, 0.0],
@@ -264,6 +287,23 @@ def _pump_schedule(value, vehicle: VehicleParams) -> tuple:
     return tuple((float(a), float(b)) for a, b in pairs)
 
 
+MAX_SCHEDULE_ROWS = 100_000   # a day at one row a second: a replay, not a typo
+
+
+def _schedule(where: str, value, width: int) -> np.ndarray:
+    """Rows [t, v_1 .. v_width] with times >= 0 and strictly increasing; (n, 1 + width)."""
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be a list of rows [t, {width} value(s)], got {short(value)}")
+    if len(value) > MAX_SCHEDULE_ROWS:
+        raise ValueError(f"{where} must have at most {MAX_SCHEDULE_ROWS} rows, got {len(value)}")
+    rows = _vec(where, value, (len(value), 1 + width))
+    if np.any(rows[:, 0] < 0) or np.any(np.diff(rows[:, 0]) <= 0):
+        k = int(np.argmax(np.diff(rows[:, 0]) <= 0)) + 1 if np.any(np.diff(rows[:, 0]) <= 0) else 0
+        raise ValueError(f"{where}: the times must be >= 0 and strictly increasing (row {k}: "
+                         f"t = {rows[k, 0]!r})")
+    return rows
+
+
 def _check_engine_volume(dv: float, vehicle: VehicleParams) -> None:
     engine = vehicle.buoyancy_engine
     if engine is None:
@@ -325,8 +365,31 @@ def parse_scenario(data: dict) -> Scenario:
         raise ValueError(f"scenario.controller.setpoint and feedforward are used by type 'hold' only "
                          f"(must be [0, 0, 0] for {c['type']!r}), got {hold['setpoint'].tolist()} and "
                          f"{hold['feedforward'].tolist()}")
+    setpoints, volumes = (), ()
+    if c["setpoint_schedule"]:
+        where = "scenario.controller.setpoint_schedule"
+        if c["type"] != "hold":
+            raise ValueError(f"{where} is used by type 'hold' only, got type {c['type']!r}")
+        rows = _schedule(where, c["setpoint_schedule"], 3)
+        for k, row in enumerate(rows):
+            _check_mass_position(f"{where}[{k}]", row[1:], vehicle)
+        setpoints = tuple(tuple(float(x) for x in r) for r in rows)
+    if c["engine_volume_schedule"]:
+        where = "scenario.controller.engine_volume_schedule"
+        if vehicle.buoyancy_engine is None:
+            raise ValueError(f"{where} needs a vehicle.buoyancy_engine")
+        if c["pump_rate"]:
+            raise ValueError(f"{where} and scenario.controller.pump_rate both drive the pump: give one")
+        rows = _schedule(where, c["engine_volume_schedule"], 1)
+        lo, hi = vehicle.buoyancy_engine.volume_range
+        if np.any(rows[:, 1] < lo) or np.any(rows[:, 1] > hi):
+            k = int(np.argmax((rows[:, 1] < lo) | (rows[:, 1] > hi)))
+            raise ValueError(f"{where}[{k}]: dV = {rows[k, 1]!r} m^3 is outside the engine's volume_range "
+                             f"[{lo:g}, {hi:g}] m^3")
+        volumes = tuple((float(a), float(b)) for a, b in rows)
     controller = ControllerSpec(c["type"], gains["K"], gains["D"], _pump_schedule(c["pump_rate"], vehicle),
-                                tuple(hold["setpoint"]), tuple(hold["feedforward"]))
+                                tuple(hold["setpoint"]), tuple(hold["feedforward"]), setpoints, volumes,
+                                0.0 if vehicle.buoyancy_engine is None else vehicle.buoyancy_engine.max_rate)
 
     i = d["initial"]
     quat = _vec("scenario.initial.quaternion", i["quaternion"], (4,))
