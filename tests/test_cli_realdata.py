@@ -138,3 +138,32 @@ def test_a_table_and_a_speed_csv_give_the_binary_files_results(calibrated, tmp_p
     for side in ("train", "holdout"):
         for key in ("w_rms", "speed_rms"):
             assert got[side][key] == pytest.approx(report[side][key], rel=1e-9)
+
+
+@pytest.mark.slow   # ~11 s on loaded cores (20 s of MuJoCo with Python servos at every stage)
+def test_replay_scenario_starts_on_the_record(calibrated):
+    """The replay (analysis/realdata/replay.py) of 20 s of the fixture: its scenario carries the
+    record's battery and pump as schedules and starts at the record's depth and pitch."""
+    from movingmass.analysis.realdata.readers import read_data
+    from movingmass.analysis.realdata.replay import EVERY, compare_replay, replay_scenario
+    from movingmass.driver import simulate
+    from movingmass.scenario import parse_scenario
+
+    _, fitted = calibrated
+    d = read_data([Path(p) for p in SEGMENT])
+    pitch = d.corrected_pitch(0.86, -0.004)
+    first = int(np.argmax(d.pressure > 15.0))            # a dive, 15 dbar down
+    last = first + 20
+    sc = replay_scenario(json.loads(fitted.read_text()), d, pitch, 0.22, first, last)
+    assert len(sc["controller"]["engine_volume_schedule"]) == len(range(0, last - first + 1, EVERY))
+    # The pump's record (-230.5 cc here) within the model's stroke (+-230 cc).
+    assert sc["controller"]["engine_volume_schedule"][0][1] == pytest.approx(
+        float(np.clip(d.buoyancy_drive[first] * 1e-6, -2.3e-4, 2.3e-4)), rel=1e-15)
+    run = simulate(parse_scenario(sc), model="mujoco")
+    res = compare_replay(run, d, pitch, first, last)
+    # At t = 0 the run is the record (depth to the density's conversion, pitch exactly); 20 s
+    # later a steady dive of ~0.15 m/s cannot be more than a few metres off.
+    s = res["_series"]
+    assert abs(s["depth_model"][0] - s["depth_record"][0]) < 1e-9
+    assert abs(s["pitch_model"][0] - s["pitch_record"][0]) < 1e-9
+    assert res["depth_rms_m"] < 3.0
