@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from strategies import HYPOTHESIS_DEADLINE
 
 from movingmass.reference import equations as D
-from movingmass.control import equilibrium, potential_shaping
+from movingmass.control.laws import equilibrium, potential_shaping
 from movingmass.params import VehicleParams, case2_inertia
 from strategies import reduced_states, vehicles
 

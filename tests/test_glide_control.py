@@ -1,4 +1,4 @@
-"""LQR glide control (movingmass.glide_control): the Riccati solution, convergence to a glide in
+"""LQR glide control (movingmass.control.glide): the Riccati solution, convergence to a glide in
 MuJoCo and in the reference, the dive -> climb switch, the engine's limits, MuJoCo = reference.
 
 ROGUE (renders/scenarios/rogue_glide.json) on Leonard & Graver's -30 / +30 deg glides at 0.3 m/s.
@@ -14,7 +14,7 @@ import pytest
 
 from movingmass._paths import data_dir
 from movingmass.analysis.glide import glide_eigenvalues, glide_quaternion, linearize_glide, steady_glide
-from movingmass.glide_control import GlideLQR, SawtoothPilot, depth_of
+from movingmass.control.glide import GlideLQR, SawtoothPilot, depth_of
 from movingmass.mujoco.layout import VehicleLayout
 from movingmass.mujoco.model import build_model
 from movingmass.mujoco.simulate import simulate_mujoco

@@ -5,7 +5,7 @@ import pytest
 
 from movingmass.reference import equations as D
 from movingmass._linalg import quat_to_mat
-from movingmass.control import equilibrium, potential_shaping
+from movingmass.control.laws import equilibrium, potential_shaping
 from movingmass.reference.integrate import RK4_ORDER, reference, rk4_batch
 from movingmass.params import VehicleParams, stack_arrays
 from movingmass.scenario import default_scenario

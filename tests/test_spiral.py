@@ -25,7 +25,7 @@ from movingmass.analysis.glide import (
     steady_spiral,
 )
 from movingmass.cli import main
-from movingmass.control import hold_mass
+from movingmass.control.laws import hold_mass
 from movingmass.driver import simulate
 from movingmass.reference.equations import case1_rhs, state_to_case1
 from movingmass.scenario import load_scenario

@@ -17,9 +17,9 @@ import os as _os
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
-from movingmass.control import damped_potential_shaping, equilibrium, hold_mass, potential_shaping, theorem51
+from movingmass.control.laws import damped_potential_shaping, equilibrium, hold_mass, potential_shaping, theorem51
 from movingmass.driver import Trajectory, simulate
-from movingmass.glide_control import GlideLQR, SawtoothPilot
+from movingmass.control.glide import GlideLQR, SawtoothPilot
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import case1_rhs, case2_rhs
 from movingmass.scenario import Scenario, default_scenario, load_scenario, parse_scenario

@@ -56,17 +56,18 @@ from pathlib import Path
 import numpy as np
 
 from movingmass._json import check_object, read_json_file
-from movingmass.control import DOWN_QUATERNION, damped_potential_shaping, hold_mass, potential_shaping
+from movingmass.control.laws import DOWN_QUATERNION
+from movingmass.control.registry import CONTROLLERS, build_controller
 from movingmass._paths import model_names
 from movingmass.errors import short
 from movingmass.params import VehicleParams, _positive, _vector
-from movingmass.reference.equations import state_to_case1, zero_control
+from movingmass.reference.equations import state_to_case1
 from movingmass.state import State
 
 __all__ = ["Scenario", "ControllerSpec", "default_scenario", "load_scenario", "parse_scenario",
            "CONTROLLER_TYPES", "DEFAULT_SPEED", "DEFAULT_GAMMA", "MAX_STEPS", "MAX_SAMPLES"]
 
-CONTROLLER_TYPES = ("potential_shaping", "damped_potential_shaping", "hold", "none")
+CONTROLLER_TYPES = tuple(CONTROLLERS)  # the laws a scenario can name (movingmass.control.registry)
 # Section 5 example: descent at 0.5 m/s (a typical glider speed) with the mass 0.3 m below the
 # centre of buoyancy, about twice Theorem 5.1's gamma_crit = 0.154 m (docs/model.md).
 DEFAULT_SPEED = 0.5
@@ -84,7 +85,7 @@ class ControllerSpec:
     """Controller of a scenario: type, K (3,) [N/m], D (3,) [N s/m], the buoyancy engine's
     pump_rate schedule: ((t_0, rate_0), (t_1, rate_1), ...) [s, m^3/s], linear between the
     breakpoints, rate_0 before t_0 and the last rate after the last (empty: no pumping), and the
-    "hold" servo's setpoint (3,) [m] and feedforward (3,) [N] (:func:`movingmass.control.hold_mass`)."""
+    "hold" servo's setpoint (3,) [m] and feedforward (3,) [N] (:func:`movingmass.control.laws.hold_mass`)."""
 
     type: str = "potential_shaping"
     K: tuple = (0.0, 0.0, 0.0)
@@ -94,14 +95,8 @@ class ControllerSpec:
     feedforward: tuple = (0.0, 0.0, 0.0)
 
     def build(self):
-        """The control callable u(t, State) -> (3,) [N]."""
-        if self.type == "none":
-            return zero_control
-        if self.type == "potential_shaping":
-            return potential_shaping(self.K)
-        if self.type == "hold":
-            return hold_mass(self.setpoint, self.feedforward, self.K, self.D)
-        return damped_potential_shaping(self.K, self.D)
+        """The control callable u(t, State) -> (3,) [N] (:func:`movingmass.control.build_controller`)."""
+        return build_controller(self.type, self.K, self.D, self.setpoint, self.feedforward)
 
     def build_pump(self):
         """The pump callable rate(t, State) -> [m^3/s], or None without a schedule."""

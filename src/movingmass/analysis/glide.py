@@ -776,7 +776,7 @@ def spiral_eigenvalues(params: VehicleParams, spiral: SteadySpiral, K=(0.0, 0.0,
 
     The spiral is an equilibrium of the reduced state x2 = (Pi, P, Gamma, r, P_mbar) (15,): the
     heading and position it drops are cyclic. The mass is driven by the servo of
-    :func:`movingmass.control.hold_mass`, u = u_spiral - K (r - r_p) - D r-dot (K, D (3,) [N/m],
+    :func:`movingmass.control.laws.hold_mass`, u = u_spiral - K (r - r_p) - D r-dot (K, D (3,) [N/m],
     [N s/m]); the engine holds its volume. Central differences of step ``step``; the structural
     zero of |Gamma| (a Casimir) is dropped. Sorted by decreasing real part (the first is the
     least stable mode).

@@ -207,8 +207,8 @@ def glide_stability(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0)
 # ----- MuJoCo's linearization ------------------------------------------------------------------------
 def glide_control(glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0)):
     """u(t, State) = u_glide - K (r - r_p) - D r-dot [N] (body axes): the law of this module,
-    :func:`movingmass.control.hold_mass` about the glide."""
-    from movingmass.control import hold_mass
+    :func:`movingmass.control.laws.hold_mass` about the glide."""
+    from movingmass.control.laws import hold_mass
     return hold_mass(glide.mass_position, glide.control, _gains("K", K), _gains("D", D))
 
 

@@ -2,7 +2,7 @@
 and a plot.
 
 The glider task ``sawtooth`` (movingmass.tasks.glider) runs in MuJoCo with its baseline (the
-LQR regulators of movingmass.glide_control, the phase the task commands); every control step
+LQR regulators of movingmass.control.glide, the phase the task commands); every control step
 is recorded. The video (tracking camera, the path traced, an overlay with time, phase, depth,
 pitch, net buoyancy and the mass's position) plays the mission ``--speedup`` times faster than
 real time; the plot shows depth, pitch, speed and engine volume against time. Prints the

@@ -34,7 +34,7 @@ from movingmass._paths import data_dir, model_names
 from movingmass.mujoco.hydro import PLUGIN_NAME, TEXT_PREFIX, HydroDescription, hull_carrier
 from movingmass.mujoco.layout import ACTUATORS, ENGINE, HULL, MASS, SLIDER_JOINTS
 from movingmass.mujoco.slots import compiling
-from movingmass.control import equilibrium
+from movingmass.control.laws import equilibrium
 from movingmass.params import VehicleParams
 
 __all__ = ["MODELS_DIR", "DEFAULT_MODEL", "MODEL_DIR", "MODEL_XML", "SCENE_XML", "model_names", "template_path", "HYDRO_BACKENDS", "EPS_INERTIA", "PLUGIN_NAME",

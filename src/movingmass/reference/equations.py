@@ -31,6 +31,7 @@ from typing import Callable
 import numpy as np
 
 from movingmass._linalg import cross, hat, matvec, normalize, quat_rate, quat_to_mat
+from movingmass.control.laws import zero_control  # noqa: F401 (re-exported: the default control)
 from movingmass.params import DynamicsArrays, case2_inertia
 from movingmass.reference.forces import external_wrench
 from movingmass.state import K_DOWN, State
@@ -51,11 +52,6 @@ _DV = 19  # the engine volume dV, a scalar component
 
 Control = Callable[[float, State], np.ndarray]
 Pump = Callable[[float, State], np.ndarray]
-
-
-def zero_control(t, state: State) -> np.ndarray:
-    """u_int = 0 (the mass drifts freely inside the hull)."""
-    return np.zeros_like(state.mass_position)
 
 
 def zero_pump(t, state: State) -> np.ndarray:

@@ -6,7 +6,7 @@
 * ``random``: u uniform in the action bounds.
 
 The glider's ``sawtooth`` task has its own (:data:`GLIDER_POLICIES`): ``lqr``, Leonard & Graver's
-LQR regulators of the commanded glide (:class:`movingmass.glide_control.SawtoothPilot`'s two,
+LQR regulators of the commanded glide (:class:`movingmass.control.glide.SawtoothPilot`'s two,
 the one of the phase the task commands), and ``random`` (uniform in its four action bounds).
 
 Descent and recover use the paper's law exactly, u = -K r_mbar (- D r_mbar-dot), whose
@@ -127,12 +127,12 @@ class RandomPolicy:
 
 
 class SawtoothLQRPolicy:
-    """The sawtooth task's baseline: the LQR regulator (:class:`movingmass.glide_control.GlideLQR`)
+    """The sawtooth task's baseline: the LQR regulator (:class:`movingmass.control.glide.GlideLQR`)
     of the glide the task commands (observation ``command``: -1 dive, +1 climb), on the observed
     Gamma, Omega, v, r, r-dot and dV; the two regulators are a SawtoothPilot's."""
 
     def __init__(self, task):
-        from movingmass.glide_control import SawtoothPilot
+        from movingmass.control.glide import SawtoothPilot
         self.pilot = SawtoothPilot(task.params, task.dive, task.climb, task.depth_top, task.depth_bottom)
 
     def __call__(self, time_step) -> np.ndarray:

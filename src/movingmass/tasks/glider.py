@@ -14,7 +14,7 @@ buoyancy engine). One task:
   commanded glide path (its glide angle and speed) and for staying in the depth band.
 
 Action: (u_x, u_y, u_z, pump_rate): the force on the moving mass [N] (body axes, bounded by
-:func:`movingmass.control.actuator_force_limit`, 2 mbar g) and the engine's pump rate [m^3/s]
+:func:`movingmass.control.laws.actuator_force_limit`, 2 mbar g) and the engine's pump rate [m^3/s]
 (bounded by its max_rate; MuJoCo's integrator actuator stops the volume at the stroke's ends).
 Observations are fixed-size float arrays with finite bounds (:data:`OBSERVATION_BOUNDS`; a state
 outside them ends the episode), and :meth:`Sawtooth.flat_observation` /
@@ -37,7 +37,7 @@ from dm_env import specs  # noqa: E402
 
 from movingmass._paths import data_dir
 from movingmass.analysis.glide import SteadyGlide, glide_quaternion, steady_glide
-from movingmass.control import actuator_force_limit
+from movingmass.control.laws import actuator_force_limit
 from movingmass.params import VehicleParams
 from movingmass.state import State
 

@@ -34,7 +34,7 @@ from dm_control.utils import containers, rewards  # noqa: E402
 from dm_env import specs  # noqa: E402
 
 from movingmass._linalg import matvec, quat_mul, quat_to_mat
-from movingmass.control import DOWN_QUATERNION, actuator_force_limit
+from movingmass.control.laws import DOWN_QUATERNION, actuator_force_limit
 from movingmass.state import State
 from movingmass.params import VehicleParams
 from movingmass.scenario import DEFAULT_GAMMA, DEFAULT_SPEED

@@ -29,7 +29,7 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from movingmass.control import equilibrium, theorem51
+from movingmass.control.laws import equilibrium, theorem51
 from movingmass.reference.equations import (case1_reduced_rhs, grad_hamiltonian1, poisson1, reduced_of,
                        state_to_case1)
 from movingmass.params import VehicleParams
@@ -93,7 +93,7 @@ def setting(params: VehicleParams, K, speed: float) -> Setting:
     """Validate and bundle (params, K, speed); ValueError names the bad field.
 
     Requires the paper's Section 5 setting (diagonal M_1, m1 = m2; checked by
-    :func:`movingmass.control.theorem51`), positive finite gains, a finite speed and the mass
+    :func:`movingmass.control.laws.theorem51`), positive finite gains, a finite speed and the mass
     inside the hull at (9).
     """
     if not isinstance(params, VehicleParams):
@@ -125,7 +125,7 @@ def setting(params: VehicleParams, K, speed: float) -> Setting:
 
 # ----- equilibrium, gradient and Hessian of the closed-loop energy ---------------------------
 def equilibrium_x1(s: Setting) -> np.ndarray:
-    """x1 at equilibrium (9), shape (15,), from movingmass.control.equilibrium (not retyped)."""
+    """x1 at equilibrium (9), shape (15,), from movingmass.control.laws.equilibrium (not retyped)."""
     arrays = s.params.arrays()
     return reduced_of(state_to_case1(equilibrium(s.params, s.K, s.speed), arrays))
 
@@ -467,7 +467,7 @@ class ClosedForm:
 
 
 def theorem51_closed_form(s: Setting) -> ClosedForm:
-    """Evaluate both closed forms (the paper's via movingmass.control.theorem51)."""
+    """Evaluate both closed forms (the paper's via movingmass.control.laws.theorem51)."""
     th = theorem51(s.params, s.K, s.speed)
     m = s.masses
     mbar = s.params.moving_mass

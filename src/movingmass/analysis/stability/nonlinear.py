@@ -28,7 +28,7 @@ import numpy as np
 
 from movingmass._linalg import normalize, quat_mul
 from movingmass._progress import meter
-from movingmass.control import equilibrium, potential_shaping
+from movingmass.control.laws import equilibrium, potential_shaping
 from movingmass.errors import BudgetExceeded
 from movingmass.reference.equations import case1_rhs, hamiltonian1, reduced_of, state_to_case1
 from movingmass.reference.integrate import check_rk4_work, rk4_batch

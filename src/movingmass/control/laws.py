@@ -1,4 +1,10 @@
-"""Controllers u_int(t, state) and the paper's Section 5 example: equilibrium (9), Theorem 5.1."""
+"""The vehicle's control laws u_int(t, state) [N] and the paper's Section 5 example: equilibrium (9),
+Theorem 5.1.
+
+These are the laws a scenario names (:mod:`movingmass.control.registry` builds them from a
+scenario's ``controller``); they need only the State and the parameters, so they sit below
+scenario.py (docs/architecture.md).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,7 @@ import numpy as np
 from movingmass.state import State
 from movingmass.params import VehicleParams
 
-__all__ = ["potential_shaping", "damped_potential_shaping", "hold_mass", "equilibrium", "Theorem51",
+__all__ = ["zero_control", "potential_shaping", "damped_potential_shaping", "hold_mass", "equilibrium", "Theorem51",
            "theorem51", "DOWN_QUATERNION", "actuator_force_limit"]
 
 # Hull orientation with the body 3-axis along gravity (Gamma = e3): a half turn about x.
@@ -31,6 +37,11 @@ def _gains(name, k) -> np.ndarray:
     if arr.shape[-1:] != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be three finite numbers, got {k!r}")
     return arr
+
+
+def zero_control(t, state: State) -> np.ndarray:
+    """u_int = 0 (the mass drifts freely inside the hull)."""
+    return np.zeros_like(state.mass_position)
 
 
 def potential_shaping(K):
