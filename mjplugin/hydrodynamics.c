@@ -34,6 +34,11 @@
 #define MMH_MAX_DENSITY 1e6
 #define MMH_MAX_VOLUME 1e19
 #define MMH_MAX_COEFF 1e12
+// the water column (the same bounds as movingmass.params, where the reasons are written):
+// densities of the profile in [1e-6, 1e6] kg/m^3, |depth| <= 1e5 m, 0 <= eps <= 1e-8 1/Pa
+#define MMH_MIN_PROFILE_DENSITY 1e-6
+#define MMH_MAX_DEPTH 1e5
+#define MMH_MAX_COMPRESSIBILITY 1e-8
 #define MMH_TINY 1e-150
 #define MMH_DEFAULT_GRAVITY 9.81  // |g| [m/s^2] for the check of rho V |g|
 #define MMH_AXIS_TOL 1e-9         // orthonormality of forward_axis and down_axis
@@ -43,7 +48,7 @@ static const char* const kAttributes[MMH_NATTRIBUTE] = {
   MMH_ATTR_DAMPING_LINEAR, MMH_ATTR_DAMPING_QUADRATIC, MMH_ATTR_FORWARD_AXIS, MMH_ATTR_DOWN_AXIS,
   MMH_ATTR_K_D0, MMH_ATTR_K_D, MMH_ATTR_K_BETA, MMH_ATTR_K_L0, MMH_ATTR_K_L, MMH_ATTR_K_MR,
   MMH_ATTR_K_P, MMH_ATTR_K_M0, MMH_ATTR_K_M, MMH_ATTR_K_Q, MMH_ATTR_K_MY, MMH_ATTR_K_R,
-  MMH_ATTR_ENGINE,
+  MMH_ATTR_ENGINE, MMH_ATTR_DENSITY_PROFILE, MMH_ATTR_COMPRESSIBILITY,
 };
 
 // the lift/drag coefficient attributes, in mmhHydro.k order
@@ -505,6 +510,94 @@ static int configure_engine(const mjModel* m, int instance, mmhHydro* h, const c
   return 0;
 }
 
+// integral_{d_0}^{d} rho(s) ds of the profile [kg/m^2] and rho(d), the profile's end values held
+// beyond its ends (nprofile >= 1; the cumulative integrals at the rows are F_k = this at d_k)
+static mjtNum profile_integral(const mmhHydro* h, const mjtNum* cumulative, mjtNum d, mjtNum* rho) {
+  const mjtNum *x = h->profile_depth, *r = h->profile_density;
+  int n = h->nprofile;
+  if (d <= x[0]) {
+    *rho = r[0];
+    return cumulative[0] + r[0] * (d - x[0]);
+  }
+  if (d >= x[n - 1]) {
+    *rho = r[n - 1];
+    return cumulative[n - 1] + r[n - 1] * (d - x[n - 1]);
+  }
+  int lo = 0, hi = n - 1;  // x[lo] < d < x[hi]: bisect to adjacent rows
+  while (hi - lo > 1) {
+    int mid = (lo + hi) / 2;
+    if (x[mid] <= d) lo = mid; else hi = mid;
+  }
+  mjtNum slope = (r[hi] - r[lo]) / (x[hi] - x[lo]), dx = d - x[lo];
+  *rho = r[lo] + slope * dx;
+  return cumulative[lo] + r[lo] * dx + 0.5 * slope * dx * dx;
+}
+
+mjtNum mmh_hydro_column(const mmhHydro* h, mjtNum depth, mjtNum g, mjtNum* rho) {
+  if (!h->nprofile) {
+    *rho = h->density;
+    return g * h->density * depth;
+  }
+  return g * profile_integral(h, h->profile_integral, depth, rho);
+}
+
+// density_profile, compressibility: the water column
+static int configure_column(const mjModel* m, int instance, mmhHydro* h, const char* prefix,
+                            char* err, int errsz) {
+  static const mjtNum zero[1] = {0};
+  if (parse_fixed(m, instance, MMH_ATTR_COMPRESSIBILITY, 1, zero, 0, MMH_MAX_COMPRESSIBILITY,
+                  "1/Pa", &h->compressibility, prefix, err, errsz)) {
+    return -1;
+  }
+  h->nprofile = 0;
+  const char* value = attribute(m, instance, MMH_ATTR_DENSITY_PROFILE);
+  if (!is_blank(value)) {
+    mjtNum buf[2 * MMH_MAX_PROFILE];
+    int count;
+    if (parse_numbers(value, buf, 2 * MMH_MAX_PROFILE, &count) || count % 2 || count < 4 ||
+        count > 2 * MMH_MAX_PROFILE) {
+      snprintf(err, errsz, "%s" MMH_ATTR_DENSITY_PROFILE " must be 2 to %d pairs \"depth density\" "
+               "of finite numbers [m, kg/m^3], got %d number%s%s", prefix, MMH_MAX_PROFILE, count,
+               count == 1 ? "" : "s", count % 2 ? " (an odd count)" : "");
+      return -1;
+    }
+    int n = count / 2;
+    for (int k = 0; k < n; k++) {
+      mjtNum d = buf[2 * k], r = buf[2 * k + 1];
+      if (!(fabs(d) <= MMH_MAX_DEPTH)) {
+        snprintf(err, errsz, "%s" MMH_ATTR_DENSITY_PROFILE ": row %d has depth %.15g m, beyond "
+                 "|depth| <= %g m", prefix, k, d, MMH_MAX_DEPTH);
+        return -1;
+      }
+      if (k > 0 && !(d > buf[2 * k - 2])) {
+        snprintf(err, errsz, "%s" MMH_ATTR_DENSITY_PROFILE ": the depths must increase strictly, "
+                 "but row %d has depth %.15g m after %.15g m", prefix, k, d, buf[2 * k - 2]);
+        return -1;
+      }
+      if (!(r >= MMH_MIN_PROFILE_DENSITY && r <= MMH_MAX_DENSITY)) {
+        snprintf(err, errsz, "%s" MMH_ATTR_DENSITY_PROFILE ": row %d has density %.15g kg/m^3, "
+                 "outside [%g, %g]", prefix, k, r, MMH_MIN_PROFILE_DENSITY, MMH_MAX_DENSITY);
+        return -1;
+      }
+      h->profile_depth[k] = d;
+      h->profile_density[k] = r;
+    }
+    h->nprofile = n;
+    // cumulative integrals from the first row (trapezoids are exact for linear rho), then
+    // shifted to start at the surface d = 0
+    mjtNum from_first[MMH_MAX_PROFILE], rho0;
+    from_first[0] = 0;
+    for (int k = 1; k < n; k++) {
+      from_first[k] = from_first[k - 1] + 0.5 * (h->profile_density[k - 1] + h->profile_density[k]) *
+                      (h->profile_depth[k] - h->profile_depth[k - 1]);
+    }
+    mjtNum surface = profile_integral(h, from_first, 0, &rho0);
+    for (int k = 0; k < n; k++) h->profile_integral[k] = from_first[k] - surface;
+  }
+  h->has_column = h->nprofile > 0 || h->compressibility != 0;
+  return 0;
+}
+
 int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, int errsz) {
   char prefix[600];
   memset(h, 0, sizeof(*h));
@@ -518,7 +611,8 @@ int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, 
       configure_ideal(m, instance, h, prefix, err, errsz) ||
       configure_damping(m, instance, h, prefix, err, errsz) ||
       configure_lift(m, instance, h, prefix, err, errsz) ||
-      configure_engine(m, instance, h, prefix, err, errsz)) {
+      configure_engine(m, instance, h, prefix, err, errsz) ||
+      configure_column(m, instance, h, prefix, err, errsz)) {
     return -1;
   }
   return 0;
@@ -650,11 +744,20 @@ void mmh_hydro_add_forces(const mjModel* m, mjData* d, const mmhHydro* h) {
 
   add_ideal(qfrc, R, h->theta, xi);
 
-  // buoyancy rho V |g| against gravity, at the centre of buoyancy (off with gravity, like weight)
+  // buoyancy rho V |g| against gravity, at the centre of buoyancy (off with gravity, like weight);
+  // with a water column rho = rho(d_B) and V = V0 (1 - eps p(d_B)) at the centre's depth
+  // d_B = -z_B (world z up), p the gauge pressure there (|g| = the norm of opt.gravity)
   int gravity = !mjDISABLED(mjDSBL_GRAVITY);
+  const mjtNum* x = d->xpos + 3 * h->body;
+  mjtNum gnorm = h->has_column ? mju_norm3(m->opt.gravity) : 0;
   if (gravity) {
-    mjtNum fb[3], fbody[3], mb[3];
-    mju_scl3(fb, m->opt.gravity, -h->density * h->volume);
+    mjtNum fb[3], fbody[3], mb[3], displaced = h->density * h->volume;
+    if (h->has_column) {
+      mjtNum rho, depth = -(x[2] + mju_dot3(R + 6, h->centre));  // z_B = x_z + (R c)_z
+      mjtNum p = mmh_hydro_column(h, depth, gnorm, &rho);
+      displaced = rho * h->volume * (1 - h->compressibility * p);
+    }
+    mju_scl3(fb, m->opt.gravity, -displaced);
     mju_addTo3(qfrc, fb);
     mju_mulMatTVec3(fbody, R, fb);
     mju_cross(mb, h->centre, fbody);
@@ -664,13 +767,16 @@ void mmh_hydro_add_forces(const mjModel* m, mjData* d, const mmhHydro* h) {
   if (h->has_damping) add_damping(qfrc, R, h, xi);
   if (h->has_lift) add_lift(qfrc, R, h, xi);
 
-  // buoyancy engine: displaced volume change dV at the engine's site p_e (body frame)
+  // buoyancy engine: displaced volume change dV at the engine's site p_e (body frame), in the
+  // density at the site's own depth (compressibility does not act on dV)
   if (h->engine >= 0 && gravity) {
-    mjtNum dv = d->act[h->engine_act], fe[3], febody[3], me[3];
-    mju_scl3(fe, m->opt.gravity, -h->density * dv);
+    const mjtNum* pe = m->site_pos + 3 * h->engine_site;
+    mjtNum dv = d->act[h->engine_act], fe[3], febody[3], me[3], rho = h->density;
+    if (h->nprofile) mmh_hydro_column(h, -(x[2] + mju_dot3(R + 6, pe)), gnorm, &rho);
+    mju_scl3(fe, m->opt.gravity, -rho * dv);
     mju_addTo3(qfrc, fe);
     mju_mulMatTVec3(febody, R, fe);
-    mju_cross(me, m->site_pos + 3 * h->engine_site, febody);
+    mju_cross(me, pe, febody);
     mju_addTo3(qfrc + 3, me);
   }
 }
@@ -683,7 +789,9 @@ void mmh_hydro_add_forces(const mjModel* m, mjData* d, const mmhHydro* h) {
 // model freed and another allocated at the same address is never confused with it. A miss parses
 // again. Fixed size, no allocation; one cache per thread (mujoco.rollout / batch threads).
 #define MMH_CACHE_SIZE 16    // (model, instance) pairs per thread
-#define MMH_CACHE_ATTR 4096  // attribute bytes an entry can hold (longer configs: parsed per call)
+// attribute bytes an entry can hold (longer configs: parsed per call); a full density_profile
+// (256 rows of two 17-digit numbers, ~12.5 KB) and every other attribute fit
+#define MMH_CACHE_ATTR 16384
 
 typedef struct {
   const mjModel* model;  // NULL: empty

@@ -36,8 +36,11 @@ extern "C" {
 #define MMH_ATTR_K_MY "K_MY"                    // yaw moment per beta [kg]
 #define MMH_ATTR_K_R "K_r"                      // yaw damping per Omega_n [kg s]
 #define MMH_ATTR_ENGINE "engine"                // buoyancy engine actuator name, "" = none
+#define MMH_ATTR_DENSITY_PROFILE "density_profile"  // "d0 rho0 d1 rho1 ...": depth [m] -> kg/m^3
+#define MMH_ATTR_COMPRESSIBILITY "compressibility"  // hull eps [1/Pa]: V = V0 (1 - eps p)
 #define MMH_AUTO "auto"                         // derive from the body's single ellipsoid geom
-#define MMH_NATTRIBUTE 21
+#define MMH_NATTRIBUTE 23
+#define MMH_MAX_PROFILE 256                     // rows of density_profile
 
 // indices of the lift/drag coefficients in mmhHydro.k (the attribute order above)
 enum {
@@ -66,6 +69,12 @@ typedef struct mmhHydro_ {
   int engine;        // buoyancy engine actuator id, -1: none
   int engine_act;    // its activation address in mjData.act (dV [m^3])
   int engine_site;   // its site (on the hull body; position = m->site_pos)
+  int has_column;    // density_profile or compressibility given: buoyancy depends on depth
+  mjtNum compressibility;  // eps [1/Pa]
+  int nprofile;      // rows of the density profile, 0: the constant density
+  mjtNum profile_depth[MMH_MAX_PROFILE];     // d_k [m], strictly increasing (depth = -z)
+  mjtNum profile_density[MMH_MAX_PROFILE];   // rho_k [kg/m^3]
+  mjtNum profile_integral[MMH_MAX_PROFILE];  // integral_0^{d_k} rho(s) ds [kg/m^2]
 } mmhHydro;
 
 // Read and check an instance's configuration. Returns 0 on success; on failure -1 with a message
@@ -74,6 +83,11 @@ int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, 
 
 // M(free-joint block) += J^T Theta J, J = [[0, I], [R^T, 0]] (only the stored lower triangle).
 void mmh_hydro_add_mass(const mjModel* m, mjData* d, const mmhHydro* h);
+
+// The water column at depth d [m] (= -z): the density rho(d) [kg/m^3] (the profile, linear, its
+// end values held beyond its ends; or the constant density) and its return value, the gauge
+// pressure p(d) = g integral_0^d rho [Pa], g = |gravity| [m/s^2].
+mjtNum mmh_hydro_column(const mmhHydro* h, mjtNum depth, mjtNum g, mjtNum* rho);
 
 // qfrc_passive += Kirchhoff/Munk terms, the J-dot term (relative to the current opt.wind),
 // buoyancy at the centre of buoyancy, and the optional damping, lift/drag and engine terms.

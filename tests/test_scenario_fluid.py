@@ -31,7 +31,7 @@ def test_fields_round_trip_through_json(tmp_path):
     assert load_scenario(path).to_dict() == sc.to_dict()
     # Defaults: still water, no engine, neutral, the ellipsoid's volume, every term off.
     d0 = movingmass.default_scenario().to_dict()
-    assert d0["environment"] == {"current": [0.0, 0.0, 0.0]} and d0["controller"]["pump_rate"] == []
+    assert d0["environment"] == {"current": [0.0, 0.0, 0.0], "density_profile": None} and d0["controller"]["pump_rate"] == []
     assert all(d0["vehicle"][k] is None for k in ("damping", "lift_drag", "buoyancy_engine", "hull_mass",
                                                   "displaced_volume"))
 

@@ -18,7 +18,8 @@ from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inerti
 from movingmass.errors import short
 
 __all__ = ["VehicleParams", "DynamicsArrays", "stack_arrays", "solid_ellipsoid_inertia", "Damping",
-           "LiftDrag", "BuoyancyEngine", "LIFT_DRAG_COEFFICIENTS"]
+           "LiftDrag", "BuoyancyEngine", "LIFT_DRAG_COEFFICIENTS", "density_profile",
+           "compressibility", "MAX_PROFILE_ROWS", "MAX_COMPRESSIBILITY", "MAX_DEPTH"]
 
 
 def solid_ellipsoid_inertia(semi_axes, mass: float) -> np.ndarray:
@@ -38,6 +39,16 @@ DENSITY_BOUNDS = (1e-6, 1e6)     # [kg/m^3]
 GRAVITY_BOUNDS = (1e-6, 1e3)     # [m/s^2]
 MASS_BOUNDS = (1e-12, 1e24)      # [kg] moving mass (the displaced mass bounds it above anyway)
 INERTIA_MAX = 1e36               # [kg m^2 or kg] largest entry of hull_inertia / added_inertia
+# The water column (docs/hydrodynamics.md, "The water column"): the same bounds in the plugin
+# (mjplugin/hydrodynamics.c, MMH_MAX_PROFILE, MMH_MAX_DEPTH, MMH_MAX_COMPRESSIBILITY).
+# - rows: a CTD cast binned at 1 m to 255 m fits; the plugin keeps each table in a fixed-size
+#   per-thread cache entry, so the bound keeps that cache a few hundred KB;
+# - depths: |depth| <= 1e5 m, ten times the deepest ocean (a larger one is a unit error);
+# - compressibility: 0 <= eps <= 1e-8 1/Pa. Hulls are 1e-10 .. 1e-9 1/Pa (sea water itself
+#   4.4e-10); the bound keeps V0 (1 - eps p) positive down to p = 1e8 Pa (~9.9 km of sea water).
+MAX_PROFILE_ROWS = 256
+MAX_DEPTH = 1e5                  # [m]
+MAX_COMPRESSIBILITY = 1e-8       # [1/Pa]
 
 
 def _numbers(name: str, value, shape: tuple):
@@ -126,6 +137,50 @@ def _options(name: str, value, known) -> dict:
     if not isinstance(value, dict):
         raise ValueError(f"{name} must be null or an object with keys {sorted(known)}, got {value!r}")
     return check_object(value, known, name)
+
+
+def density_profile(name: str, value) -> np.ndarray | None:
+    """A depth -> density table [[depth m, density kg/m^3], ...] as a read-only (n, 2) array.
+
+    None stays None (constant density). 2 <= n <= MAX_PROFILE_ROWS rows of two finite numbers,
+    depths strictly increasing with |depth| <= MAX_DEPTH, densities in DENSITY_BOUNDS.
+    Raises ValueError naming ``name`` otherwise.
+    """
+    if value is None:
+        return None
+    if isinstance(value, np.ndarray):
+        rows = value.shape[0] if value.ndim else -1
+    elif isinstance(value, (list, tuple)):
+        rows = len(value)
+    else:
+        raise ValueError(f"{name} must be null or a list of [depth, density] pairs [m, kg/m^3], "
+                         f"got {short(value)}")
+    if not 2 <= rows <= MAX_PROFILE_ROWS:
+        raise ValueError(f"{name} must have 2 to {MAX_PROFILE_ROWS} rows [depth m, density kg/m^3], "
+                         f"got {rows if rows >= 0 else 'a scalar'}")
+    table = _vector(name, value, (rows, 2))
+    depth, rho = table[:, 0], table[:, 1]
+    if np.any(np.abs(depth) > MAX_DEPTH):
+        raise ValueError(f"{name}: every depth must be within {MAX_DEPTH:g} m of the surface, got "
+                         f"{short(depth.tolist())}")
+    if np.any(np.diff(depth) <= 0):
+        k = int(np.argmax(np.diff(depth) <= 0))
+        raise ValueError(f"{name}: the depths must increase strictly, but row {k + 1} has depth "
+                         f"{depth[k + 1]!r} after {depth[k]!r}")
+    lo, hi = DENSITY_BOUNDS
+    if np.any(rho < lo) or np.any(rho > hi):
+        raise ValueError(f"{name}: every density must be in [{lo:g}, {hi:g}] kg/m^3, got "
+                         f"{short(rho.tolist())}")
+    return table
+
+
+def compressibility(name: str, value) -> float:
+    """The hull's compressibility eps [1/Pa]: one number in [0, MAX_COMPRESSIBILITY]."""
+    eps = _number(name, value)
+    if not 0.0 <= eps <= MAX_COMPRESSIBILITY:
+        raise ValueError(f"{name} must be in [0, {MAX_COMPRESSIBILITY:g}] 1/Pa (a hull shrinks under "
+                         f"pressure; V0 (1 - eps p) must stay positive to 1e8 Pa), got {eps!r}")
+    return eps
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -255,6 +310,13 @@ class VehicleParams:
       damping: None or {"linear": [6], "quadratic": [6]} (a :class:`Damping`).
       lift_drag: None or {"forward_axis", "down_axis", "K_D0", ...} (a :class:`LiftDrag`).
       buoyancy_engine: None or {"position", "volume_range", "max_rate"} (a :class:`BuoyancyEngine`).
+      compressibility: eps [1/Pa] >= 0: the hull's volume is V0 (1 - eps p), p the gauge
+        hydrostatic pressure at the centre of buoyancy (0: incompressible, the paper's).
+      density_profile: None (constant ``fluid_density``) or (n, 2) [[depth m, density kg/m^3]]
+        (:func:`density_profile`; depth = -z, linear between rows, held beyond the ends). It and
+        eps change only the buoyancy (the hull's and the engine's); the added inertia, lift/drag
+        and the neutral hull_mass keep ``fluid_density``. In a scenario it is
+        ``environment.density_profile``.
 
     After construction ``hull_mass`` and ``displaced_volume`` (and ``volume``, ``displaced_mass``)
     hold the resolved numbers; ``to_dict()`` and ``with_()`` use the raw inputs, so a neutral
@@ -274,6 +336,8 @@ class VehicleParams:
     damping: Damping | None = None
     lift_drag: LiftDrag | None = None
     buoyancy_engine: BuoyancyEngine | None = None
+    compressibility: float = 0.0
+    density_profile: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -288,6 +352,8 @@ class VehicleParams:
         set_("fluid_density", _positive("vehicle.fluid_density", self.fluid_density, DENSITY_BOUNDS))
         set_("gravity", _positive("vehicle.gravity", self.gravity, GRAVITY_BOUNDS))
         set_("moving_mass", _positive("vehicle.moving_mass", self.moving_mass, MASS_BOUNDS))
+        set_("compressibility", compressibility("vehicle.compressibility", self.compressibility))
+        set_("density_profile", density_profile("environment.density_profile", self.density_profile))
         if self.displaced_volume is None:
             set_("displaced_volume", 4.0 / 3.0 * np.pi * float(np.prod(self.semi_axes)))
         else:
@@ -431,6 +497,10 @@ class VehicleParams:
                 v = getattr(self, f.name)
                 out[f.name] = None if v is None else v.to_dict()
                 continue
+            if f.name == "density_profile":
+                v = self.density_profile
+                out[f.name] = None if v is None else v.tolist()
+                continue
             v = getattr(self, f.name) if self._inputs[f.name] is not None else None
             out[f.name] = None if v is None else (np.asarray(v).tolist() if np.ndim(v) else float(v))
         return out
@@ -457,7 +527,10 @@ class VehicleParams:
             lift_axes=axes, lift_coeffs=coeffs,
             engine_position=np.zeros(3) if e is None else np.array(e.position),
             engine_range=np.zeros(2) if e is None else np.array(e.volume_range),
-            engine_max_rate=np.float64(0.0 if e is None else e.max_rate))
+            engine_max_rate=np.float64(0.0 if e is None else e.max_rate),
+            compressibility=np.float64(self.compressibility),
+            density_profile=(np.zeros((0, 2)) if self.density_profile is None
+                             else np.array(self.density_profile)))
 
 
 class DynamicsArrays(NamedTuple):
@@ -469,7 +542,8 @@ class DynamicsArrays(NamedTuple):
     (...,); damping_linear, damping_quadratic (..., 6) ((Omega, v) order); lift_axes (..., 3, 3)
     with rows (forward f, starboard s, down n) in body axes; lift_coeffs (..., 12) in
     LIFT_DRAG_COEFFICIENTS order; engine_position r_e (..., 3); engine_range (dV_min, dV_max)
-    (..., 2); engine_max_rate (...,).
+    (..., 2); engine_max_rate (...,); compressibility eps (...,) [1/Pa]; density_profile
+    (..., n, 2) [[depth m, density kg/m^3]] (n = 0: constant fluid_density).
     """
 
     M1: np.ndarray
@@ -491,6 +565,13 @@ class DynamicsArrays(NamedTuple):
     engine_position: np.ndarray
     engine_range: np.ndarray
     engine_max_rate: np.ndarray
+    compressibility: np.ndarray = np.float64(0.0)
+    density_profile: np.ndarray = np.zeros((0, 2))
+
+    @property
+    def has_ocean(self) -> bool:
+        """A density profile or a compressible hull: buoyancy depends on depth."""
+        return bool(self.density_profile.shape[-2] > 0 or np.any(self.compressibility))
 
     @property
     def has_damping(self) -> bool:
@@ -515,7 +596,19 @@ class DynamicsArrays(NamedTuple):
 def stack_arrays(params_list) -> DynamicsArrays:
     """Stack the arrays of several VehicleParams into one batch (leading dim N)."""
     arrs = [p.arrays() for p in params_list]
+    rows = max(a.density_profile.shape[0] for a in arrs)
+    if rows:
+        # Tables of different lengths stack after padding with copies of the last row (zero-width
+        # segments: the same function); no table is the constant fluid density.
+        arrs = [a._replace(density_profile=_padded_profile(a, rows)) for a in arrs]
     return DynamicsArrays(*(np.stack(field) for field in zip(*arrs)))
+
+
+def _padded_profile(a: DynamicsArrays, rows: int) -> np.ndarray:
+    table = a.density_profile
+    if table.shape[0] == 0:
+        table = np.array([[0.0, float(a.fluid_density)]])
+    return np.concatenate([table, np.repeat(table[-1:], rows - table.shape[0], axis=0)])
 
 
 def case2_inertia(p: DynamicsArrays, r: np.ndarray) -> np.ndarray:

@@ -17,7 +17,10 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
                                "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                                "K_MY", "K_r"} (Leonard & Graver's names and units; missing: 0),
                   "buoyancy_engine": null | {"position": [3] (body, m), "volume_range":
-                               [dV_min, dV_max] (m^3), "max_rate": r (m^3/s)}},
+                               [dV_min, dV_max] (m^3), "max_rate": r (m^3/s)},
+                  "compressibility": eps (1/Pa, in [0, 1e-8]; 0: incompressible): the hull's
+                               volume is V0 (1 - eps p), p the gauge hydrostatic pressure at the
+                               centre of buoyancy; the engine's dV is added unchanged},
       "controller": {"type": "potential_shaping" | "damped_potential_shaping" | "hold" | "none",
                      "K": [k1, k2, k3] (N/m), "D": [d1, d2, d3] (N s/m),
                      "setpoint": [3] (body, m), "feedforward": [3] (N) (type "hold" only:
@@ -32,8 +35,16 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
       "t_final": seconds, "dt": seconds (the fixed-step models' step),
       "output_interval": null | seconds (the spacing of the output samples; null: dt; a whole
                          multiple of dt that divides t_final),
-      "environment": {"current": [3] (uniform current, world frame, m/s; [0, 0, 0])}
+      "environment": {"current": [3] (uniform current, world frame, m/s; [0, 0, 0]),
+                      "density_profile": null (constant vehicle.fluid_density) |
+                          [[depth, density], ...] (m, kg/m^3; depth = -z, the sea surface is
+                          z = 0; 2 to 256 rows, depths strictly increasing; linear between
+                          rows, the end densities held beyond them and above the surface)}
     }
+
+The density profile and the compressibility change the buoyancy only (the hull's and the
+engine's, docs/hydrodynamics.md, "The water column"); the added inertia, lift/drag and a neutral
+hull_mass keep vehicle.fluid_density.
 
 Every number must be a JSON number (not a string such as "1.5", not true/false). The initial
 mass must lie strictly inside the hull ellipsoid, sum ((r - c)_i / a_i)^2 < 1 (c: hull_centre; a
@@ -160,17 +171,19 @@ class Scenario:
 
     def to_dict(self) -> dict:
         """The JSON-ready dictionary (every default filled in)."""
+        vehicle = self.vehicle.to_dict()   # its density_profile is the scenario's environment's
         return {
             "name": self.name,
             "model": self.model,
-            "vehicle": self.vehicle.to_dict(),
+            "vehicle": vehicle,
             "controller": self.controller.to_dict(),
             "initial": {k: np.asarray(v).tolist() for k, v in self.initial._asdict().items()},
             "t_final": self.t_final,
             "dt": self.dt,
             # null when it is dt, so that with_(dt=...) keeps "every step" rather than failing
             "output_interval": None if self.output_step == self.dt else self.output_interval,
-            "environment": {"current": np.asarray(self.current).tolist()},
+            "environment": {"current": np.asarray(self.current).tolist(),
+                            "density_profile": vehicle.pop("density_profile")},
         }
 
     def to_json(self) -> str:
@@ -186,10 +199,12 @@ def _default_dict() -> dict:
     q_tilt = np.array([math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0])
     from movingmass._linalg import quat_mul
     quat = quat_mul(DOWN_QUATERNION, q_tilt)
+    vehicle_dict = vehicle.to_dict()
+    profile = vehicle_dict.pop("density_profile")   # environment.density_profile in a scenario
     return {
         "name": "section5",
         "model": "movingmass",
-        "vehicle": vehicle.to_dict(),
+        "vehicle": vehicle_dict,
         "controller": {"type": "potential_shaping", "K": [DEFAULT_K12, DEFAULT_K12, k3],
                        "D": [0.0, 0.0, 0.0], "pump_rate": [], "setpoint": [0.0, 0.0, 0.0],
                        "feedforward": [0.0, 0.0, 0.0]},
@@ -200,7 +215,7 @@ def _default_dict() -> dict:
         "t_final": 20.0,
         "dt": 0.001,
         "output_interval": None,
-        "environment": {"current": [0.0, 0.0, 0.0]},
+        "environment": {"current": [0.0, 0.0, 0.0], "density_profile": profile},
     }
 
 
@@ -302,7 +317,7 @@ def parse_scenario(data: dict) -> Scenario:
     d = _merge(_default_dict(), data, "scenario")
     v = d["vehicle"]
     try:
-        vehicle = VehicleParams(**v)
+        vehicle = VehicleParams(**v, density_profile=d["environment"]["density_profile"])
     except ValueError as exc:
         raise ValueError(f"scenario.{exc}") from None
 

@@ -139,7 +139,7 @@ def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
         d.M[veh.m_index] += added_mass_block(R, veh.hydro.added_inertia).reshape(-1)[veh.flat]
         dv = float(d.act[veh.engine_act]) if veh.engine_act >= 0 else 0.0
         d.qfrc_passive[a:a + 6] += qfrc_free_joint(veh.hydro, R, d.qvel[a:a + 6], gravity, current,
-                                                   dv, veh.engine_position)
+                                                   dv, veh.engine_position, d.xpos[veh.body])
     mujoco.mj_factorM(m, d)
     if d.nefc:
         mujoco.mj_projectConstraint(m, d)   # efc_AR with the new factor (dual solvers)

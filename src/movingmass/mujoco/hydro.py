@@ -27,7 +27,7 @@ import numpy as np
 
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
 from movingmass.errors import short as _short
-from movingmass.params import _vector
+from movingmass.params import _vector, compressibility as _compressibility, density_profile as _profile
 
 __all__ = ["PLUGIN_NAME", "TEXT_PREFIX", "COEFFICIENTS", "ATTRIBUTES", "HydroDescription",
            "hull_carrier"]
@@ -38,7 +38,8 @@ TEXT_PREFIX = "movingmass_hydro:"
 COEFFICIENTS = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                 "K_MY", "K_r")
 ATTRIBUTES = ("density", "volume", "centre", "added_inertia", "damping_linear",
-              "damping_quadratic", "forward_axis", "down_axis", *COEFFICIENTS, "engine")
+              "damping_quadratic", "forward_axis", "down_axis", *COEFFICIENTS, "engine",
+              "density_profile", "compressibility")
 AUTO = "auto"
 # A plain decimal number: what both readers accept (no hexadecimal, inf, nan or underscores).
 _DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
@@ -68,7 +69,10 @@ class HydroDescription:
     damping_linear, damping_quadratic: (6,) Fossen's D_lin [N m s/rad | N s/m] and D_quad
     [N m s^2/rad^2 | N s^2/m^2], (Omega, v) order, >= 0; forward_axis, down_axis: (3,) the
     orthonormal axes f, n of the lift/drag model; coefficients: (12,) in COEFFICIENTS order
-    (GLIDER.md units); engine: name of the buoyancy engine's actuator ("" = none).
+    (GLIDER.md units); engine: name of the buoyancy engine's actuator ("" = none);
+    density_profile: None or (n, 2) [[depth m, density kg/m^3]] (the buoyancy's density; depth
+    = -z) and compressibility: eps [1/Pa] (the hull's volume V (1 - eps p)), with the rules of
+    :func:`movingmass.params.density_profile` and :func:`movingmass.params.compressibility`.
 
     Raises ValueError naming the attribute for any value outside these rules.
     """
@@ -83,6 +87,8 @@ class HydroDescription:
     down_axis: np.ndarray = (0.0, 0.0, 1.0)
     coefficients: np.ndarray = (0.0,) * 12
     engine: str = ""
+    density_profile: np.ndarray | None = None
+    compressibility: float = 0.0
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -139,6 +145,8 @@ class HydroDescription:
         if not isinstance(self.engine, str) or any(c in self.engine for c in ";= \t\n"):
             raise ValueError(f"engine must be an actuator name without blanks, '=' or ';', "
                              f"got {_short(self.engine)}")
+        set_("density_profile", _profile("density_profile", self.density_profile))
+        set_("compressibility", _compressibility("compressibility", self.compressibility))
 
     # ----- derived --------------------------------------------------------------------------
     @functools.cached_property
@@ -160,6 +168,11 @@ class HydroDescription:
         return bool(np.any(self.coefficients != 0.0))
 
     @functools.cached_property
+    def has_column(self) -> bool:
+        """A density profile or a compressible hull: the buoyancy depends on the depth."""
+        return self.density_profile is not None or self.compressibility != 0.0
+
+    @functools.cached_property
     def has_damping(self) -> bool:
         return bool(np.any(self.damping_linear != 0.0) or np.any(self.damping_quadratic != 0.0))
 
@@ -168,7 +181,9 @@ class HydroDescription:
     def from_params(cls, params, engine: str = "") -> "HydroDescription":
         """The description of a VehicleParams' hull (engine: its actuator name, if any)."""
         kwargs = dict(density=params.fluid_density, volume=params.volume,
-                      centre=params.hull_centre, added_inertia=params.theta, engine=engine)
+                      centre=params.hull_centre, added_inertia=params.theta, engine=engine,
+                      density_profile=getattr(params, "density_profile", None),
+                      compressibility=getattr(params, "compressibility", 0.0))
         damping = getattr(params, "damping", None)
         if damping is not None:
             kwargs.update(damping_linear=damping.linear, damping_quadratic=damping.quadratic)
@@ -199,6 +214,10 @@ class HydroDescription:
                 out[name] = num(value)
         if self.engine:
             out["engine"] = self.engine
+        if self.density_profile is not None:
+            out["density_profile"] = num(self.density_profile)
+        if self.compressibility:
+            out["compressibility"] = num(self.compressibility)
         return out
 
     def text(self) -> str:
@@ -232,6 +251,12 @@ class HydroDescription:
                 raise ValueError(f"{key}=\"auto\" needs exactly one ellipsoid geom on the body")
             return True
 
+        profile = numbers("density_profile")
+        if profile is not None:
+            if len(profile) % 2:
+                raise ValueError(f"density_profile must be pairs \"depth density\" [m, kg/m^3], "
+                                 f"got {len(profile)} numbers (an odd count)")
+            profile = [profile[i:i + 2] for i in range(0, len(profile), 2)]
         density = numbers("density", 1)
         if density is None:
             raise ValueError("density is required (fluid density [kg/m^3])")
@@ -260,7 +285,8 @@ class HydroDescription:
                    forward_axis=numbers("forward_axis", 3, [1.0, 0.0, 0.0]),
                    down_axis=numbers("down_axis", 3, [0.0, 0.0, 1.0]),
                    coefficients=[numbers(k, 1, [0.0])[0] for k in COEFFICIENTS],
-                   engine=config.get("engine", "").strip())
+                   engine=config.get("engine", "").strip(), density_profile=profile,
+                   compressibility=numbers("compressibility", 1, [0.0])[0])
 
     @classmethod
     def from_text(cls, text: str, ellipsoid=None) -> "HydroDescription":

@@ -545,6 +545,12 @@ def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> Non
                 if a != b:
                     raise ValueError(f"model/params mismatch: {where} engine is {a!r}, VehicleParams give {b!r}")
                 continue
+            if field.name == "density_profile" and (a is None or b is None):
+                if (a is None) != (b is None):
+                    raise ValueError(f"model/params mismatch: {where} density_profile is "
+                                     f"{'absent' if a is None else 'given'}, VehicleParams "
+                                     f"{'give none' if b is None else 'give one'}")
+                continue
             scale = {"centre": params.semi_axes.max(), "added_inertia": np.abs(params.theta).max()}.get(field.name)
             _close(f"{where} {field.name}", a, b, scale=scale)
     if backend == "mujoco_fluid":

@@ -11,6 +11,8 @@ order. Every wrench is (torque, force) in body axes about the body origin unless
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from movingmass.mujoco.hydro import HydroDescription
@@ -21,7 +23,7 @@ def _cross(a, b) -> np.ndarray:
 
 
 __all__ = ["relative_twist", "added_mass_block", "ideal_fluid_wrench", "damping_wrench",
-           "lift_drag_wrench", "buoyancy_qfrc", "qfrc_free_joint"]
+           "lift_drag_wrench", "buoyancy_qfrc", "water_column", "qfrc_free_joint"]
 
 
 def relative_twist(R: np.ndarray, qvel: np.ndarray, current: np.ndarray):
@@ -93,6 +95,39 @@ def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
     return torque, force
 
 
+def _walk(table: np.ndarray, cumulative: np.ndarray, depth: float):
+    """(integral_{d_0}^{depth} rho [kg/m^2], given the integrals ``cumulative`` from d_0 to each
+    row, and rho [kg/m^3]) of a profile table (n, 2): linear between rows, the ends held."""
+    d, r = table[:, 0], table[:, 1]
+    if depth <= d[0]:
+        return cumulative[0] + r[0] * (depth - d[0]), r[0]
+    if depth >= d[-1]:
+        return cumulative[-1] + r[-1] * (depth - d[-1]), r[-1]
+    k = int(np.searchsorted(d, depth, side="right")) - 1     # d[k] <= depth < d[k + 1]
+    slope = (r[k + 1] - r[k]) / (d[k + 1] - d[k])
+    x = depth - d[k]
+    return cumulative[k] + r[k] * x + 0.5 * slope * x * x, r[k] + slope * x
+
+
+@functools.lru_cache(maxsize=64)   # per description (identity: eq=False), like the plugin's cache
+def _column_integrals(h: HydroDescription) -> np.ndarray:
+    """(n,) integral_0^{d_k} rho(s) ds [kg/m^2] at the rows: trapezoids (exact for a linear rho)
+    from the first row, shifted to start at the surface d = 0."""
+    d, r = h.density_profile[:, 0], h.density_profile[:, 1]
+    from_first = np.concatenate([[0.0], np.cumsum(0.5 * (r[:-1] + r[1:]) * np.diff(d))])
+    return from_first - _walk(h.density_profile, from_first, 0.0)[0]
+
+
+def water_column(h: HydroDescription, depth: float, g: float):
+    """(rho [kg/m^3], gauge pressure p [Pa]) at ``depth`` [m] (= -z, the sea surface is z = 0):
+    rho from the profile (or the constant density), p = g integral_0^depth rho, g = |gravity|.
+    Beyond the table's ends (and above the surface) its end densities are held."""
+    if h.density_profile is None:
+        return h.density, g * h.density * depth
+    integral, rho = _walk(h.density_profile, _column_integrals(h), float(depth))
+    return float(rho), g * float(integral)
+
+
 def buoyancy_qfrc(displaced_mass: float, gravity: np.ndarray, R: np.ndarray, point: np.ndarray):
     """Buoyancy -m_d g at ``point`` (body frame): (force (3,) world, torque (3,) body)."""
     force = -displaced_mass * np.asarray(gravity, dtype=float)
@@ -100,10 +135,13 @@ def buoyancy_qfrc(displaced_mass: float, gravity: np.ndarray, R: np.ndarray, poi
 
 
 def qfrc_free_joint(h: HydroDescription, R: np.ndarray, qvel: np.ndarray, gravity, current,
-                    engine_volume: float = 0.0, engine_position=None) -> np.ndarray:
+                    engine_volume: float = 0.0, engine_position=None, origin=None) -> np.ndarray:
     """Every velocity and buoyancy term as qfrc_passive (6,) on the free joint's (lin world, ang
     body) dofs. gravity: opt.gravity, or None when gravity is disabled (no buoyancy then, as no
-    weight); engine_volume dV [m^3] acts at engine_position (body frame)."""
+    weight); engine_volume dV [m^3] acts at engine_position (body frame). origin: (3,) the body
+    origin's world position, needed (only) with a water column (h.has_column): the hull then
+    displaces rho(d_B) V (1 - eps p(d_B)) at the depth d_B = -z of its centre of buoyancy, and
+    the engine rho(d_e) dV at the depth of its site."""
     omega, v_r = relative_twist(R, qvel, np.asarray(current, dtype=float))
     tau, f = ideal_fluid_wrench(h.added_inertia, omega, v_r)
     if h.has_damping:
@@ -114,9 +152,17 @@ def qfrc_free_joint(h: HydroDescription, R: np.ndarray, qvel: np.ndarray, gravit
         tau, f = tau + t3, f + f3
     out = np.concatenate([R @ f, tau])
     if gravity is not None:
-        fb, tb = buoyancy_qfrc(h.displaced_mass, gravity, R, h.centre)
+        displaced, rho_engine = h.displaced_mass, h.density
+        if h.has_column:
+            g = float(np.linalg.norm(gravity))
+            z = np.asarray(origin, dtype=float)[2]
+            rho, p = water_column(h, -(z + R[2] @ h.centre), g)    # z_B = z + (R c)_z
+            displaced = rho * h.volume * (1.0 - h.compressibility * p)
+            if engine_volume and h.density_profile is not None:
+                rho_engine = water_column(h, -(z + R[2] @ engine_position), g)[0]
+        fb, tb = buoyancy_qfrc(displaced, gravity, R, h.centre)
         out += np.concatenate([fb, tb])
         if engine_volume:
-            fe, te = buoyancy_qfrc(h.density * engine_volume, gravity, R, engine_position)
+            fe, te = buoyancy_qfrc(rho_engine * engine_volume, gravity, R, engine_position)
             out += np.concatenate([fe, te])
     return out

@@ -18,7 +18,11 @@ the bit): a centre of buoyancy r_cb off the body origin (params ``hull_centre``)
 hull (net buoyancy m0 = m_b + mbar - rho V != 0); a buoyancy engine (volume dV at r_e, rate
 from a pump schedule); viscous damping and lift/drag (:mod:`movingmass.reference.forces`), an
 external wrench on the hull computed from the velocity relative to the water (the state's
-velocity: integrate in the water's frame, :mod:`movingmass.reference.water`, for a current).
+velocity: integrate in the water's frame, :mod:`movingmass.reference.water`, for a current);
+a water column (:mod:`movingmass.reference.ocean`: a density profile rho(depth) and a hull
+compressibility eps), with which the buoyancy depends on the depth of the centre of buoyancy,
+-b_z + Gamma . r_cb (and the engine's on -b_z + Gamma . r_e), so the reduced fields then need
+the ground-frame height b_z (``height``).
 Controls are callables u(t, state: State) -> (..., 3), the internal force on the point mass
 from the body [N] in body axes; pumps are callables pump(t, state: State) -> (...) [m^3/s];
 every array may carry leading batch dimensions.
@@ -33,6 +37,7 @@ import numpy as np
 from movingmass._linalg import cross, hat, matvec, normalize, quat_rate, quat_to_mat
 from movingmass.params import DynamicsArrays, case2_inertia
 from movingmass.reference.forces import external_wrench
+from movingmass.reference.ocean import buoyancy_potential, engine_buoyancy_mass, hull_buoyancy_mass
 from movingmass.state import K_DOWN, State
 from movingmass.state import gravity_direction as gamma_of
 
@@ -125,17 +130,32 @@ def reduced_of(y: np.ndarray) -> np.ndarray:
 
 
 # ----- reduced vector fields: equations (2) and (6) as printed, plus the optional terms -------
-def _extra_terms(omega, v, p: DynamicsArrays, engine_volume):
+def _extra_terms(omega, v, p: DynamicsArrays, engine_volume, gam=None, height=None):
     """(moment (..., 3) or None, net (..., 1) or None, T_ext or None, F_ext or None).
 
     moment = -g rho dV r_e (the engine's buoyancy moment, added to g(m_b r_g - rho V r_cb));
     net = g (m0 - rho dV) (the net weight beyond the neutral vehicle's, along Gamma).
+    With a water column (p.has_ocean) the hull's rho V becomes B = rho(d_B) V0 (1 - eps p(d_B))
+    and the engine's rho dV becomes E = rho(d_e) dV, at the depths d = -height + Gamma . x of the
+    centre of buoyancy and of the engine: moment = g ((rho V - B) r_cb - E r_e) and
+    net = g (m_b + mbar - B - E).
     None where the term is off, so that an all-off vehicle evaluates today's expressions exactly.
     """
     g = p.gravity[..., None]
     moment = net = t_ext = f_ext = None
     dv = None if engine_volume is None else np.asarray(engine_volume, dtype=float)
-    if dv is not None and np.any(dv):
+    if p.has_ocean:
+        if height is None:
+            raise ValueError("a density profile or a compressible hull makes the buoyancy depend on "
+                             "the depth: the reduced equations need the height b_z")
+        dv = np.zeros(np.shape(height)) if dv is None else dv
+        depth_b = -height + np.sum(gam * p.hull_centre, -1)
+        depth_e = -height + np.sum(gam * p.engine_position, -1)
+        hull = hull_buoyancy_mass(depth_b, p)[..., None]
+        engine = engine_buoyancy_mass(depth_e, dv, p)[..., None]
+        moment = g * ((p.displaced_mass[..., None] - hull) * p.hull_centre - engine * p.engine_position)
+        net = g * (p.hull_mass[..., None] + p.moving_mass[..., None] - hull - engine)
+    elif dv is not None and np.any(dv):
         rho_dv = (p.fluid_density * dv)[..., None]
         moment = -g * rho_dv * p.engine_position
         net = g * (p.net_buoyancy[..., None] - rho_dv)
@@ -157,8 +177,12 @@ def _add_external(dpi, dp, gam, net, t_ext, f_ext):
     return dpi, dp
 
 
-def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_volume=None):
+def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_volume=None,
+                      height=None):
     """Equation (2) on x1 (..., 15) with control u (..., 3). Returns (x1_dot, Omega, v).
+
+    height: b_z (...) [m], the ground-frame height of the body origin; needed (only) with a
+    water column, where rho V and rho dV below become B and E of :func:`_extra_terms`.
 
     With the optional terms (GLIDER.md section 3; engine volume dV (...) [m^3]):
       Pi~-dot = Pi~ x Omega + P~ x v + g (m_b r_g - rho V r_cb - rho dV r_e) x Gamma - r x u + T_ext
@@ -169,7 +193,7 @@ def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_v
     g = p.gravity[..., None]
     mbar = p.moving_mass[..., None]
     omega, v, rdot = _case1_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
-    moment, net, t_ext, f_ext = _extra_terms(omega, v, p, engine_volume)
+    moment, net, t_ext, f_ext = _extra_terms(omega, v, p, engine_volume, gam, height)
     grav = p.gravity_moment if moment is None else p.gravity_moment + moment
     dpi = cross(pi, omega) + cross(pp, v) + cross(grav, gam) - cross(r, u)
     dp = cross(pp, omega) - mbar * g * gam - u
@@ -179,8 +203,11 @@ def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_v
     return np.concatenate([dpi, dp, dgam, rdot, dpm], axis=-1), omega, v
 
 
-def case2_reduced_rhs(x2: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_volume=None):
+def case2_reduced_rhs(x2: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_volume=None,
+                      height=None):
     """Equation (6) on x2 (..., 15) with control u (..., 3). Returns (x2_dot, Omega, v).
+
+    height: as in :func:`case1_reduced_rhs`.
 
     With the optional terms:
       Pi-dot = Pi x Omega + P x v + g (m_b r_g + mbar r - rho V r_cb - rho dV r_e) x Gamma + T_ext
@@ -190,7 +217,7 @@ def case2_reduced_rhs(x2: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_v
     g = p.gravity[..., None]
     mbar = p.moving_mass[..., None]
     omega, v, rdot = _case2_velocities(np.concatenate([pi, pp, pm], axis=-1), r, p)
-    extra, net, t_ext, f_ext = _extra_terms(omega, v, p, engine_volume)
+    extra, net, t_ext, f_ext = _extra_terms(omega, v, p, engine_volume, gam, height)
     moment = p.gravity_moment + mbar * g * r
     if extra is not None:
         moment = moment + extra
@@ -217,12 +244,15 @@ def pump_rate(rate, engine_volume, p: DynamicsArrays) -> np.ndarray:
     return np.where(stop, 0.0, rate)
 
 
-def _full_rhs(t, y, p, control, pump, reduced_rhs, to_state):
+def _full_rhs(t, y, p, control, pump, reduced_rhs, to_state, current=None):
     b, q, pi, pp, r, pm = _split(y)
     dv = y[..., _DV]
     state = to_state(y, p)
     u = np.asarray(control(t, state), dtype=float)
-    xdot, omega, v = reduced_rhs(reduced_of(y), p, np.broadcast_to(u, r.shape), dv)
+    height = None
+    if p.has_ocean:   # the column is fixed to the ground: b_z = b'_z + c_z t in the water frame
+        height = b[..., 2] if current is None else b[..., 2] + float(current[2]) * t
+    xdot, omega, v = reduced_rhs(reduced_of(y), p, np.broadcast_to(u, r.shape), dv, height)
     bdot = matvec(quat_to_mat(q), v)
     if pump is None or pump is zero_pump:
         dvdot = np.zeros(dv.shape + (1,))
@@ -232,20 +262,22 @@ def _full_rhs(t, y, p, control, pump, reduced_rhs, to_state):
 
 
 def case1_rhs(t: float, y: np.ndarray, p: DynamicsArrays, control: Control = zero_control,
-              pump: Pump | None = None):
+              pump: Pump | None = None, current=None):
     """dy/dt (..., STATE_SIZE) of the full Case 1 state: equations (1) and (2), dV-dot = pump.
 
     pump(t, State) -> commanded dV-dot [m^3/s] (None: 0), limited by :func:`pump_rate`. To use
     one with :func:`movingmass.reference.integrate.reference`, bind it:
-    ``functools.partial(case1_rhs, pump=schedule)``.
+    ``functools.partial(case1_rhs, pump=schedule)``. current: c (3,) [m/s] when y is the state
+    in the frame of the water (:mod:`movingmass.reference.water`), so that a water column, fixed
+    to the ground, is met at the ground-frame height b'_z + c_z t (None: y is ground-frame).
     """
-    return _full_rhs(t, y, p, control, pump, case1_reduced_rhs, case1_to_state)
+    return _full_rhs(t, y, p, control, pump, case1_reduced_rhs, case1_to_state, current)
 
 
 def case2_rhs(t: float, y: np.ndarray, p: DynamicsArrays, control: Control = zero_control,
-              pump: Pump | None = None):
+              pump: Pump | None = None, current=None):
     """dy/dt (..., STATE_SIZE) of the full Case 2 state: equations (1) and (6), dV-dot = pump."""
-    return _full_rhs(t, y, p, control, pump, case2_reduced_rhs, case2_to_state)
+    return _full_rhs(t, y, p, control, pump, case2_reduced_rhs, case2_to_state, current)
 
 
 # ----- energy of the full state ---------------------------------------------------------------
@@ -257,8 +289,12 @@ def total_energy(state: State, p: DynamicsArrays) -> np.ndarray:
     point x_i sits at height z = b_z - Gamma . x_i (k = (0, 0, -1)), so
         U = g (m0 - rho dV) b_z - g Gamma . (m_b r_g + mbar r - rho V r_cb - rho dV r_e),
     with m0 = m_b + mbar - rho V. For a neutral vehicle at dV = 0 the b_z term vanishes and U is
-    H_1's potential. Without damping, lift/drag, pump or control power this is conserved; with
-    them dE/dt = :func:`hydrodynamic_power` + u . r-dot + (pump work, -g rho dV-dot (b_z - Gamma.r_e)).
+    H_1's potential. With a water column (p.has_ocean) the buoyancy's part is instead
+    :func:`movingmass.reference.ocean.buoyancy_potential`, V0 (p_B - eps p_B^2 / 2) + dV p_e
+    (p_B, p_e the gauge pressures at the depths of the centre of buoyancy and of the engine),
+    which for constant rho and eps = 0 is the expression above. Without damping, lift/drag,
+    pump or control power this is conserved; with them dE/dt = :func:`hydrodynamic_power` +
+    u . r-dot + (pump work, -g rho dV-dot (b_z - Gamma.r_e), with a column dV-dot p_e).
     """
     omega, v, r, rdot = state.angular_velocity, state.velocity, state.mass_position, state.mass_velocity
     eta = np.concatenate([omega, v, rdot], axis=-1)
@@ -266,6 +302,13 @@ def total_energy(state: State, p: DynamicsArrays) -> np.ndarray:
     gam = gamma_of(state.quaternion)
     g = p.gravity
     dv = _engine_volume(state)[..., 0]
+    if p.has_ocean:
+        height = state.position[..., 2]
+        weight = (p.hull_mass[..., None] * p.hull_cg + p.moving_mass[..., None] * r)
+        depth_b = -height + np.sum(gam * p.hull_centre, -1)
+        depth_e = -height + np.sum(gam * p.engine_position, -1)
+        return (kinetic + g * (p.hull_mass + p.moving_mass) * height - g * np.sum(gam * weight, -1)
+                + buoyancy_potential(depth_b, depth_e, dv, p))
     rho_dv = p.fluid_density * dv
     moment = (p.hull_mass[..., None] * p.hull_cg + p.moving_mass[..., None] * r
               - p.displaced_mass[..., None] * p.hull_centre - rho_dv[..., None] * p.engine_position)

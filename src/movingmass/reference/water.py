@@ -78,6 +78,8 @@ def reference_in_current(params: DynamicsArrays, initial: State, t, current, con
                            (E.case2_rhs, E.state_to_case2, E.case2_to_state))
     if pump is not None:
         rhs = functools.partial(rhs, pump=ground_frame_callable(pump, c))
+    if params.has_ocean:   # the water column stays with the ground: it needs the ground's height
+        rhs = functools.partial(rhs, current=c)
     y0 = to_y(to_water_frame(initial, t[0], c), params)
     y = reference(rhs, y0, t, params, ground_frame_callable(control, c), **kwargs)
     return from_water_frame(to_state(y, params), t, c)
