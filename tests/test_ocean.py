@@ -234,3 +234,104 @@ def test_everything_off_writes_no_new_attribute():
     h = HydroDescription.from_params(VehicleParams())
     assert "density_profile" not in h.config() and "compressibility" not in h.config()
     assert not h.has_column and not VehicleParams().arrays().has_ocean
+
+
+# ----- dynamics: energy, MuJoCo against the reference, the settling depth ----------------------
+def _shaped_energy(states, params, K):
+    """total_energy plus the potential K |r|^2 / 2 of the potential-shaping control u = -K r,
+    whose power u . r-dot is minus that potential's rate: the sum is conserved."""
+    from movingmass.reference.equations import total_energy
+    return total_energy(states, params) + 0.5 * np.sum(np.asarray(K) * states.mass_position ** 2, -1)
+
+
+def test_energy_with_the_column_potential_is_conserved():
+    """Reference (DOP853 at 1e-12), 5 s, profile and eps on, no row crossed: the energy with the
+    potential V0 (p_B - eps p_B^2 / 2) + dV p_e drifts by < 1e-9 J (measured 1e-11 J of ~60 J;
+    the integrator's tolerance over ~5000 steps); the constant-density potential misses by > 1e-3 J."""
+    from movingmass.analysis.validation import OCEAN_EPS, OCEAN_PROFILE, OCEAN_START
+    from movingmass.reference import equations as E
+    from movingmass.reference.integrate import reference
+    sc = default_scenario()
+    p = sc.vehicle.with_(density_profile=OCEAN_PROFILE, compressibility=OCEAN_EPS)
+    a = p.arrays()
+    s0 = sc.initial._replace(position=np.array(OCEAN_START))
+    t = np.linspace(0.0, 5.0, 51)
+    states = E.case1_to_state(reference(E.case1_rhs, E.state_to_case1(s0, a), t, a, sc.controller.build()), a)
+    energy = _shaped_energy(states, a, sc.controller.K)
+    assert np.abs(energy - energy[0]).max() < 1e-9
+    assert np.ptp(states.position[:, 2]) > 2.0   # it moved through the column
+    flat = _shaped_energy(states, sc.vehicle.arrays(), sc.controller.K)
+    assert np.abs(flat - flat[0]).max() > 1e-3
+
+
+def _ocean_case(name, t_final):
+    import dataclasses
+    from movingmass.analysis.validation import ocean_cases
+    return dataclasses.replace(next(c for c in ocean_cases() if c.name == name), t_final=t_final)
+
+
+def test_mujoco_matches_the_reference_in_the_column_fast():
+    """2 s of the "ocean_current" case (profile, eps, a current with a vertical part, so the depth
+    must be the ground's, not the water frame's): plugin and callback against the reference within
+    1e-9 (RK4's error after 2 s, measured 6.3e-12 m, 1.1e-11 rad, 8.9e-11 m for the mass; a depth
+    taken in the water frame, off by c_z t = 0.1 m at 2 s, changes the buoyancy by ~6e-3 N and
+    the position by ~1e-5 m)."""
+    from movingmass.analysis.validation import max_errors, run_case, run_reference
+    case = _ocean_case("ocean_current", 2.0)
+    ref = run_reference(case)
+    for hydro in ("plugin", "callback"):
+        err = max_errors(ref, run_case(case, hydro=hydro))
+        assert err["position"] < 1e-9 and err["mass_position"] < 1e-9 and err["orientation"] < 1e-9, (hydro, err)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ocean", "ocean_current", "ocean_all_terms"])
+def test_mujoco_matches_the_reference_in_the_column_over_20_s(name):
+    """The validation bound: 20 s, RK4 at 1 ms, both backends within 1e-8 (docs/validation.md)."""
+    from movingmass.analysis.validation import BOUNDS, max_errors, run_case, run_reference
+    case = _ocean_case(name, 20.0)
+    ref = run_reference(case)
+    for hydro in ("plugin", "callback"):
+        err = max_errors(ref, run_case(case, hydro=hydro))
+        assert all(err[k] <= b for k, b in BOUNDS.items()), (hydro, err)
+
+
+def _settling_depth(table, eps, mass, volume, g=G):
+    """The depth d where rho(d) V (1 - eps p(d)) = mass, by root finding on the independent
+    column of this file (np.interp and quadrature)."""
+    from scipy.optimize import brentq
+
+    def excess(d):
+        rho, p = _exact_column(d, table, g)
+        return rho * volume * (1.0 - eps * p) - mass
+    return brentq(excess, 0.0, table[-1][0], xtol=1e-12, rtol=1e-15)
+
+
+def test_a_neutral_hull_settles_where_its_displaced_mass_is_its_mass():
+    """A hull trimmed neutral for rho = 1050 kg/m^3, damped, released at rest 0.2 m above its
+    level in a column with rho' = 10 kg/m^4 > eps rho^2 g = 0.05 kg/m^4 (stable): after 60 s it
+    rests at the depth where rho(d) V (1 - eps p(d)) = m_b + mbar (5.0265 m; without eps it
+    would be 5.0000 m, 2.65 cm shallower). The heave is critically damped (k = g V (rho' - eps
+    rho^2 g) = 6.9 N/m, c = 2 sqrt(k (m + Theta_22,3)) = 46 N s/m, omega = 0.30/s): the
+    transient is below 0.2 (1 + omega t) e^(-omega t) = 6e-8 m at 60 s, so the bound 1e-6 m
+    tests the closed form."""
+    from movingmass.mujoco.simulate import simulate_mujoco
+    table = [[0.0, 1000.0], [10.0, 1100.0]]
+    eps = 5e-9
+    sc = default_scenario()
+    v = sc.vehicle.with_(fluid_density=1050.0)
+    mass = v.hull_mass + v.moving_mass
+    k = G * v.volume * (10.0 - eps * 1050.0 ** 2 * G)
+    c = 2.0 * np.sqrt(k * (mass + v.theta[5, 5]))
+    p = v.with_(density_profile=table, compressibility=eps,
+                damping={"linear": [20.0, 20.0, 20.0, c, c, c], "quadratic": [0.0] * 6})
+    depth = _settling_depth(table, eps, mass, p.volume)
+    assert abs(depth - _settling_depth(table, 0.0, mass, p.volume)) > 1e-3   # eps matters here
+    s0 = sc.initial._replace(position=np.array([0.0, 0.0, -(depth - 0.2)]), velocity=np.zeros(3),
+                             angular_velocity=np.zeros(3), mass_velocity=np.zeros(3))
+    from movingmass.control import damped_potential_shaping
+    ctrl = damped_potential_shaping(sc.controller.K, [300.0, 300.0, 300.0])
+    t = np.array([0.0, 30.0, 60.0])
+    out = simulate_mujoco(p, s0, t, ctrl, dt=4e-3, hydro="plugin")
+    # the centre of buoyancy is the body origin (hull_centre 0): its depth is -z
+    assert abs(-out.position[-1, 2] - depth) < 1e-6, (-out.position[:, 2], depth)

@@ -28,7 +28,7 @@ from movingmass.state import State
 from movingmass.reference.integrate import reference
 from movingmass.params import VehicleParams
 
-__all__ = ["Case", "cases", "trajectory_errors", "max_errors", "run_reference", "run_case",
+__all__ = ["Case", "cases", "ocean_cases", "ocean_report", "trajectory_errors", "max_errors", "run_reference", "run_case",
            "validate", "fluid_comparison", "BOUNDS", "QUANTITIES"]
 
 # The validation bars (RK4, dt = 1 ms, 20 s): hull position [m], orientation [rad], mass position [m].
@@ -129,6 +129,59 @@ def fluid_cases() -> list[Case]:
         Case("all_terms", "every term together, heavy, in the cross-current", everything, s0, fb,
              pump=_pump, current=CROSS_CURRENT),
     ]
+
+
+# The water column (docs/hydrodynamics.md, "The water column"): a stratified profile whose rows
+# the 20 s runs do not cross (the hull goes from 20 m to ~35 m, inside the 10-45 m row pair:
+# rho' = 0.114 kg/m^4 there, above eps rho^2 g = 0.031 kg/m^4, so the column is stable), and a
+# glider hull's compressibility. OCEAN_PYCNOCLINE has a row at 25 m that the run crosses.
+OCEAN_PROFILE = [[0.0, 1021.0], [10.0, 1022.0], [45.0, 1026.0], [200.0, 1028.0]]
+OCEAN_PYCNOCLINE = [[0.0, 1020.0], [12.0, 1020.5], [25.0, 1025.5], [60.0, 1027.0]]
+OCEAN_EPS = 3e-9                      # 1/Pa
+OCEAN_START = (0.0, 0.0, -20.0)       # m: 20 m deep
+OCEAN_CURRENT = (0.3, 0.0, 0.05)      # m/s: with a vertical part, so the depth is the ground's
+
+
+def ocean_cases() -> list[Case]:
+    """The water-column cases: the profile and eps alone, in a current with a vertical part, with
+    every other term, and across a row of the profile (see docs/validation.md)."""
+    from movingmass.scenario import default_scenario
+
+    sc = default_scenario()
+    v, fb = sc.vehicle, sc.controller.build()
+    s0 = sc.initial._replace(position=np.array(OCEAN_START))
+    column = v.with_(density_profile=OCEAN_PROFILE, compressibility=OCEAN_EPS)
+    everything = column.with_(damping=DAMPING, lift_drag=LIFT_DRAG, buoyancy_engine=ENGINE)
+    return [
+        Case("ocean", "stratified profile (rows not crossed) and eps = 3e-9 1/Pa, from 20 m", column, s0, fb),
+        Case("ocean_current", "the same in a current (0.3, 0, 0.05) m/s", column, s0, fb, current=OCEAN_CURRENT),
+        Case("ocean_all_terms", "the same with damping, lift/drag and the engine pumping, in the current",
+             everything, s0, fb, pump=_pump, current=OCEAN_CURRENT),
+        Case("ocean_pycnocline", "a profile row (25 m) crossed at t ~ 10 s: rho' jumps by 0.34 kg/m^4",
+             v.with_(density_profile=OCEAN_PYCNOCLINE, compressibility=OCEAN_EPS), s0, fb),
+    ]
+
+
+def ocean_report(backends=("plugin", "callback"), progress: Progress | None = None) -> dict:
+    """Max errors of each water-column case against the reference with each backend, RK4 at
+    1 ms, and at 0.5 ms for the plugin (the error ratio: 16 for RK4's order 4; a row crossing
+    costs order, see docs/validation.md)."""
+    todo = ocean_cases()
+    bar_ = meter(progress)
+    bar_.reset(total=len(todo) * (2 + len(backends)))
+    out = {}
+    for case in todo:
+        ref = run_reference(case)
+        bar_.update()
+        res = {"description": case.description}
+        for hydro in backends:
+            res[hydro] = max_errors(ref, run_case(case, hydro=hydro))
+            bar_.update()
+        half = max_errors(ref, run_case(case, dt=5e-4, hydro=backends[0]))
+        res["ratio_half_dt"] = {k: res[backends[0]][k] / half[k] for k in BOUNDS}
+        bar_.update()
+        out[case.name] = res
+    return out
 
 
 def trajectory_errors(ref: State, other: State) -> dict[str, np.ndarray]:
@@ -346,7 +399,14 @@ def main(argv=None) -> int:
     parser.add_argument("--terms", action="store_true",
                         help="only the fluid-term cases with both backends, and their PNG")
     parser.add_argument("--terms-png", type=Path, default=Path("docs/validation_terms.png"))
+    parser.add_argument("--ocean", action="store_true",
+                        help="only the water-column cases (density profile, compressibility)")
     args = parser.parse_args(argv)
+    if args.ocean:
+        with bar("ocean") as meter_:
+            rep = ocean_report(progress=meter_)
+        print(json.dumps(rep, indent=2))
+        return 0
     if args.terms:
         with bar("terms") as meter_:
             rep = terms_report(progress=meter_)
