@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 import pytest
 from scipy.integrate import quad
+from test_hydro_description import _with_everything
 
 from movingmass.mujoco import model as mj
 from movingmass.mujoco.hydro import HydroDescription
@@ -74,25 +75,9 @@ def test_the_plugin_column_is_the_wrench_column():
     assert forces[0] - forces[1] == pytest.approx(want, rel=1e-9)   # ~1.3 N of ~700 N: 1e-9 is 1e-12 of the force
 
 
-def _with_column(hydro: str, h: HydroDescription):
-    """The default vehicle carrying ``h`` (profile, eps, engine) with an engine site off-centre."""
-    spec = mj.build_spec(VehicleParams(), hydro)
-    spec.body("hull").add_site(name="engine", pos=[0.02, -0.01, -0.3])
-    spec.add_actuator(name="pump", dyntype=mujoco.mjtDyn.mjDYN_INTEGRATOR,
-                      gaintype=mujoco.mjtGain.mjGAIN_FIXED, gainprm=[0.0] * 10,
-                      biastype=mujoco.mjtBias.mjBIAS_NONE, trntype=mujoco.mjtTrn.mjTRN_SITE,
-                      target="engine", ctrlrange=[-1e-4, 1e-4], ctrllimited=True,
-                      actlimited=True, actrange=[-1e-3, 1e-3])
-    if hydro == "plugin":
-        spec.plugin("hull_hydro").config = h.config()
-    else:
-        spec.text("movingmass_hydro:hull").data = h.text()
-    return mj.compile_spec(spec)
-
-
 def test_plugin_equals_the_readable_wrench_in_the_column():
     """qfrc_passive of the C plugin and of movingmass.mujoco.wrench (the callback) at 40 random
-    states, depths from 10 m above the surface to beyond the table, every row crossed: equal to
+    states in a current, depths from 10 m above the surface to beyond the table, every row crossed: equal to
     1e-12 of the largest force (both do the same ~20 operations in a different order)."""
     from movingmass.mujoco import callback, plugin
     if not plugin.load():
@@ -100,8 +85,9 @@ def test_plugin_equals_the_readable_wrench_in_the_column():
     base = HydroDescription.from_params(VehicleParams(hull_centre=(0.01, -0.02, 0.05)))
     import dataclasses
     h = dataclasses.replace(base, engine="pump", density_profile=np.array(PROFILE), compressibility=EPS)
-    mp, mc = _with_column("plugin", h), _with_column("callback", h)
-    m0 = _with_column("plugin", dataclasses.replace(base, engine="pump"))
+    # the default vehicle with an engine site off-centre, in a current (test_hydro_description)
+    mp, mc = _with_everything("plugin", h), _with_everything("callback", h)
+    m0 = _with_everything("plugin", dataclasses.replace(base, engine="pump"))
     dp, dc, d0 = mujoco.MjData(mp), mujoco.MjData(mc), mujoco.MjData(m0)
     rng = np.random.default_rng(5)
     effect = 0.0
