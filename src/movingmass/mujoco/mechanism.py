@@ -386,8 +386,8 @@ def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = N
     in ``paths`` = {name (without prefix): (path, spin or None)}; its inertia must be isotropic (the
     reference's spinning inertia s_i). Names are the bodies' without the vehicle's prefix.
 
-    Raises ValueError naming the body for: no hydrodynamics on the hull, a buoyancy engine (not
-    read yet), gravity not along -z, a body inside a moving body, a moving body without a path,
+    Raises ValueError naming the body for: no hydrodynamics on the hull, a buoyancy engine or a
+    water column (not read yet), gravity not along -z, a body inside a moving body, a moving body without a path,
     or a prescribed body with an anisotropic inertia.
     """
     from movingmass.mujoco.hydro import COEFFICIENTS, HydroDescription
@@ -403,6 +403,9 @@ def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = N
     if hydro.engine:
         raise ValueError(f"body {mech.hull_name!r}: the buoyancy engine {hydro.engine!r} is not "
                          f"read into the multi-mass reference yet")
+    if hydro.has_column:
+        raise ValueError(f"body {mech.hull_name!r}: a density_profile or compressibility (the water "
+                         f"column) is not read into the multi-mass reference yet")
     g = np.asarray(m.opt.gravity, dtype=float)
     if g[0] != 0 or g[1] != 0 or not g[2] < 0:
         raise ValueError(f"the reference needs gravity along -z, the model has {g.tolist()}")
