@@ -20,12 +20,14 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from movingmass.analysis.realdata.data import FlightData
+from movingmass.analysis.realdata.pitch import PitchRelation, fit_pitch_relation, predict_pitch
 from movingmass.analysis.realdata.profiles import Profile
 from movingmass.analysis.realdata.steady import DBAR, SteadyFlight, net_buoyancy, steady_flight
 from movingmass.params import VehicleParams
 
 __all__ = ["FIT_NAMES", "DEFAULT_FIT", "SMOOTHING", "Coefficients", "coefficients_of", "measured_w",
-           "model_flight", "fit", "scores", "unidentifiable", "Calibration", "fitted_vehicle"]
+           "model_flight", "fit", "scores", "unidentifiable", "Calibration", "fitted_vehicle",
+           "density_profile_of"]
 
 # What --fit may name, and the default set (issue 16 item 4).
 FIT_NAMES = ("K_D0", "K_D", "K_L0", "K_L", "hull_mass", "displaced_volume", "compressibility")
@@ -227,12 +229,18 @@ class Calibration:
     train: list
     holdout: list
     report: dict
+    pitch_relation: PitchRelation | None = None
 
 
 def calibrate(data: FlightData, pitch: np.ndarray, profiles: list[Profile], train: list[int],
               holdout: list[int], start: Coefficients, names=DEFAULT_FIT,
-              speed_weight: float = 0.0) -> Calibration:
-    """Fit ``names`` on the training profiles and score train and hold-out (see module doc)."""
+              speed_weight: float = 0.0, vehicle: VehicleParams | None = None) -> Calibration:
+    """Fit ``names`` on the training profiles and score train and hold-out (see module doc).
+
+    With ``vehicle`` (the scenario's) and a battery position in the data, also the static pitch
+    relation (:mod:`.pitch`) on the training profiles: report["pitch"] = {train_rms_deg,
+    holdout_rms_deg} of the pitch predicted from the battery and the pump against the pitch used.
+    """
     names = tuple(names)
     tr = [profiles[k] for k in train]
     ho = [profiles[k] for k in holdout]
@@ -251,7 +259,43 @@ def calibrate(data: FlightData, pitch: np.ndarray, profiles: list[Profile], trai
         "profiles": {"train": list(train), "holdout": list(holdout)},
         "unidentifiable": unidentifiable(jac, names),
     }
-    return Calibration(best, names, flight, w_meas, list(train), list(holdout), report)
+    relation = None
+    if vehicle is not None and data.battery_position is not None:
+        relation = fit_pitch_relation(vehicle, data, pitch, flight, index)
+        m0 = net_buoyancy(best.hull_mass + best.moving_mass, best.displaced_volume, best.compressibility,
+                          data.density, data.pressure, data.buoyancy_drive)
+        k = {n: getattr(best, n) for n in LIFT_NAMES}
+        rms = {}
+        for side, qs in (("train", tr), ("holdout", ho)):
+            idx = np.concatenate([q.index for q in qs])
+            err = predict_pitch(relation, data, m0, k, idx) - pitch[idx]
+            rms[f"{side}_rms_deg"] = float(np.degrees(np.sqrt(np.mean(err ** 2))))
+        report["pitch"] = rms
+    return Calibration(best, names, flight, w_meas, list(train), list(holdout), report, relation)
+
+
+# Rows of the density profile written into a fitted scenario: 1 m bins (a CTD's usual binning),
+# at most the plugin's table size (MAX_PROFILE_ROWS, 256).
+PROFILE_BIN = 1.0   # [m]
+
+
+def density_profile_of(data: FlightData, gravity: float, max_rows: int = 256) -> list:
+    """The record's density against depth, [[depth m, density kg/m^3], ...]: the mean in-situ
+    density of the samples in each PROFILE_BIN-m depth bin (depth = p / (rho g)), at the bin's
+    mean depth, bins without samples left out; coarser bins if more than max_rows would result.
+    ValueError if fewer than 2 bins hold samples."""
+    depth = data.pressure * DBAR / (data.density * gravity)
+    width = PROFILE_BIN
+    while True:
+        k = np.floor(depth / width).astype(int)
+        bins = np.unique(k)
+        if bins.size <= max_rows:
+            break
+        width *= 2.0
+    rows = [[float(depth[k == b].mean()), float(data.density[k == b].mean())] for b in bins]
+    if len(rows) < 2:
+        raise ValueError("the record spans less than two depth bins: no density profile")
+    return rows
 
 
 def fitted_vehicle(vehicle_dict: dict, c: Coefficients) -> dict:
