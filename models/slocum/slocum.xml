@@ -54,6 +54,9 @@
         <config key="K_MY" value="100"/>
         <config key="K_p" value="-100"/>
         <config key="K_r" value="-100"/>
+        <!-- Hull compressibility eps [1/Pa] (gliderflight's default): V = V0 (1 - eps p), p the
+             gauge pressure at the centre of buoyancy; the pump's dV is not compressed. -->
+        <config key="compressibility" value="5e-10"/>
         <config key="engine" value="pump"/>
       </instance>
     </plugin>
