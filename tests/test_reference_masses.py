@@ -69,14 +69,15 @@ def test_one_free_mass_is_todays_case2_field(params):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
-@pytest.mark.slow  # ~45 s: 20 s of DOP853 twice, this module's field in Python
+@pytest.mark.slow  # ~45 s (2-3 min on a loaded machine): 20 s of DOP853 twice, one in Python
+@pytest.mark.timeout(900)
 def test_reproduces_todays_section5_case1_run():
     """The default scenario (Section 5, potential shaping, 20 s) run by DOP853 on today's Case 1
     equations and on this module agree to the integrators' tolerance.
 
     Both runs use DOP853 at rtol = atol = 1e-12; their step sequences differ, so each carries its
-    own global error, measured at ~1e-11 (today's docs/validation.md: DOP853 self-convergence
-    ~1e-11 on this run); 1e-9 m / 1e-9 m/s bounds that with a margin.
+    own global error of the order of the tolerance. Measured: 7.0e-14 m (hull), 1.3e-12 m (mass),
+    6.3e-13 m/s; the bound 1e-11 leaves a margin of ~8 over the largest.
     """
     sc = default_scenario()
     p = sc.vehicle.arrays()
@@ -91,9 +92,10 @@ def test_reproduces_todays_section5_case1_run():
     pos = np.array([s.position for s in new])
     r = np.array([s.mass_positions[0] for s in new])
     v = np.array([s.velocity for s in new])
-    assert np.abs(pos - old.position).max() < 1e-9
-    assert np.abs(r - old.mass_position).max() < 1e-9
-    assert np.abs(v - old.velocity).max() < 1e-9
+    errors = [np.abs(a - b).max() for a, b in ((pos, old.position), (r, old.mass_position),
+                                               (v, old.velocity))]
+    print("section 5, 20 s, masses vs case1_rhs: position %.3e m, mass %.3e m, velocity %.3e m/s" % tuple(errors))
+    assert max(errors) < 1e-11, errors
 
 
 def _two_mass_vehicle(prescribed=None):
