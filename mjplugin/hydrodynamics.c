@@ -34,6 +34,9 @@
 #define MMH_MAX_DENSITY 1e6
 #define MMH_MAX_VOLUME 1e19
 #define MMH_MAX_COEFF 1e12
+// - added_inertia entries: |Theta_ij| <= 1e36 (kg m^2, kg m, kg), the scenario's bound on the same
+//   numbers (movingmass.params.INERTIA_MAX): Theta v^2 stays finite below 1e136 m/s.
+#define MMH_MAX_INERTIA 1e36
 #define MMH_TINY 1e-150
 #define MMH_DEFAULT_GRAVITY 9.81  // |g| [m/s^2] for the check of rho V |g|
 #define MMH_AXIS_TOL 1e-9         // orthonormality of forward_axis and down_axis
@@ -383,6 +386,14 @@ static int configure_ideal(const mjModel* m, int instance, mmhHydro* h, const ch
                "triangle row by row) or 36 (row-major), got %d", prefix, count);
       return -1;
     }
+    for (int i = 0; i < 36; i++) {
+      if (!(mju_abs(h->theta[i]) <= MMH_MAX_INERTIA)) {
+        snprintf(err, errsz, "%s" MMH_ATTR_ADDED_INERTIA " entries must be at most %g in "
+                 "magnitude, but entry (%d, %d) is %.6g", prefix, MMH_MAX_INERTIA, i / 6, i % 6,
+                 h->theta[i]);
+        return -1;
+      }
+    }
     mjtNum scale, low = min_eigenvalue_scaled(h->theta, &scale);
     // a kinetic energy is never negative; allow the round-off of eigenvalues, 1e-12 of the scale
     if (!isfinite(low) || low < -1e-12 * scale) {
@@ -489,6 +500,18 @@ static int configure_engine(const mjModel* m, int instance, mmhHydro* h, const c
     snprintf(err, errsz, "%s" MMH_ATTR_ENGINE " \"%s\": the actuator must produce no force "
              "(gaintype fixed with gainprm=\"0\", biastype none): the plugin applies the buoyancy "
              "change itself", prefix, name);
+    return -1;
+  }
+  // The tank's limits: MuJoCo compiles actrange="nan 0.005" and an unlimited activation; either
+  // lets dV run anywhere (a displaced volume V + dV <= 0 is no hull). The scenario's rule
+  // (movingmass.params.BuoyancyEngine.check_hull): -V < dV_min < dV_max <= V.
+  const mjtNum* r = m->actuator_actrange + 2 * a;
+  if (!m->actuator_actlimited[a] || !isfinite(r[0]) || !isfinite(r[1]) || !(r[0] < r[1]) ||
+      !(r[0] > -h->volume) || !(r[1] <= h->volume)) {
+    snprintf(err, errsz, "%s" MMH_ATTR_ENGINE " \"%s\": the actuator's actrange (the tank's "
+             "limits dV_min dV_max [m^3]) must be limited (actlimited=\"true\") with -V < dV_min < "
+             "dV_max <= V = %.6g m^3, got %s\"%.6g %.6g\"", prefix, name, h->volume,
+             m->actuator_actlimited[a] ? "" : "an unlimited activation, actrange ", r[0], r[1]);
     return -1;
   }
   const mjtNum* p = m->site_pos + 3 * site;

@@ -38,6 +38,20 @@ DENSITY_BOUNDS = (1e-6, 1e6)     # [kg/m^3]
 GRAVITY_BOUNDS = (1e-6, 1e3)     # [m/s^2]
 MASS_BOUNDS = (1e-12, 1e24)      # [kg] moving mass (the displaced mass bounds it above anyway)
 INERTIA_MAX = 1e36               # [kg m^2 or kg] largest entry of hull_inertia / added_inertia
+# Damping and lift/drag coefficients, SI: |K| <= 1e12 (a 10,000 t submarine's are < 1e8), so K V^2
+# stays finite for any speed below 1e148 m/s. One rule for the scenario, the callback's reader
+# (movingmass.mujoco.hydro) and the plugin (mjplugin/hydrodynamics.c MMH_MAX_COEFF, and
+# MMH_MAX_INERTIA for INERTIA_MAX; tests/test_bounds.py holds the three equal). Large values
+# also need a small step: the scenario's dt is checked against the fastest mode
+# (movingmass.reference.step_limit; docs/reliability.md "The step").
+COEFFICIENT_MAX = 1e12
+# Principal moments (a, b, c) of a rigid body's inertia about its CG: a + b >= c (the triangle
+# inequality), checked as MuJoCo's compiler checks it; the relative margin keeps a tensor that
+# MuJoCo's own eigen-decomposition of the printed numbers might find on the wrong side out.
+TRIANGLE_RTOL = 1e-12
+# MuJoCo's point mass needs an inertia: its body gets 1e-6 kg m^2 per axis and the hull body gives
+# up the same (movingmass.mujoco.model), so MuJoCo checks the hull's moments minus this.
+POINT_MASS_INERTIA = 1e-6
 
 
 def _numbers(name: str, value, shape: tuple):
@@ -111,6 +125,20 @@ def _spd(name: str, mat: np.ndarray, semidefinite: bool = False) -> None:
                          f"got {short(mat.tolist())}")
 
 
+def _triangle(name: str, inertia_cg: np.ndarray) -> None:
+    """ValueError unless the principal moments a <= b <= c of ``inertia_cg`` (about the CG, (3, 3),
+    positive definite) satisfy a + b >= c: MuJoCo's compiler refuses any other body ("inertia must
+    satisfy A + B >= C"), and no distribution of mass has them (c = sum m (x^2 + y^2) <= a + b)."""
+    scale = float(np.abs(inertia_cg).max())
+    a, b, c = np.linalg.eigvalsh(inertia_cg / scale) * scale
+    # MuJoCo's body holds the moments minus POINT_MASS_INERTIA: (a - e) + (b - e) >= c - e.
+    if a + b < c * (1.0 + TRIANGLE_RTOL) + POINT_MASS_INERTIA:
+        raise ValueError(f"{name}: the principal moments about the hull CG ({a:.6g}, {b:.6g}, {c:.6g}) "
+                         f"kg m^2 (after the parallel-axis shift from the body origin to hull_cg) "
+                         f"break the triangle inequality a + b >= c of every rigid body "
+                         f"(MuJoCo refuses the body)")
+
+
 def _finite_derived(name: str, value) -> None:
     if not np.all(np.isfinite(value)):
         raise ValueError(f"vehicle: the derived {name} is not finite ({short(np.asarray(value).tolist())}); "
@@ -147,8 +175,9 @@ class Damping:
         out = {}
         for key in ("linear", "quadratic"):
             arr = _vector(f"{name}.{key}", d.get(key, np.zeros(6)), (6,))
-            if np.any(arr < 0):
-                raise ValueError(f"{name}.{key} must be >= 0 per component, got {arr.tolist()}")
+            if np.any(arr < 0) or np.any(arr > COEFFICIENT_MAX):
+                raise ValueError(f"{name}.{key} must be in [0, {COEFFICIENT_MAX:g}] per component, "
+                                 f"got {short(arr.tolist())}")
             out[key] = arr
         return cls(**out)
 
@@ -194,6 +223,10 @@ class LiftDrag:
             raise ValueError(f"{name}.down_axis must be orthogonal to forward_axis (|f.n| <= 1e-9), "
                              f"got f.n = {float(f @ n):.3g}")
         coeffs = {k: _number(f"{name}.{k}", d.get(k, 0.0)) for k in LIFT_DRAG_COEFFICIENTS}
+        for k, x in coeffs.items():
+            if abs(x) > COEFFICIENT_MAX:
+                raise ValueError(f"{name}.{k} must be in [-{COEFFICIENT_MAX:g}, {COEFFICIENT_MAX:g}] "
+                                 f"(SI), got {x!r}")
         return cls(f, n, coeffs)
 
     def to_dict(self) -> dict:
@@ -206,7 +239,8 @@ class BuoyancyEngine:
     """A displaced-volume change dV at a fixed body point (a bladder engine; no mass change).
 
     position (3,) r_e [m] body frame; volume_range (dV_min, dV_max) [m^3], dV_min < dV_max;
-    max_rate > 0 [m^3/s], the largest |dV-dot| the pump delivers.
+    max_rate > 0 [m^3/s], the largest |dV-dot| the pump delivers. The bounds that involve the hull
+    (dV_min > -V, dV_max <= V, r_e in the hull) are :meth:`check_hull`'s, run by VehicleParams.
     """
 
     position: np.ndarray
@@ -227,6 +261,22 @@ class BuoyancyEngine:
             raise ValueError(f"{name}.volume_range must be [dV_min, dV_max] with dV_min < dV_max [m^3], "
                              f"got {rng.tolist()}")
         return cls(pos, rng, _positive(f"{name}.max_rate", d["max_rate"]))
+
+    def check_hull(self, name: str, volume: float, centre: np.ndarray, semi_axes: np.ndarray) -> None:
+        """ValueError naming ``name``.volume_range / .position unless V + dV stays in (0, 2V] over
+        the range (a displaced volume of zero or less is no hull; an engine larger than the hull
+        is a unit error: [-1e300, 1e300] m^3 made every force inf) and r_e lies in the hull
+        ellipsoid (centre c, semi-axes a), on its surface included (a bladder sits at the skin)."""
+        lo, hi = self.volume_range
+        if not (lo > -volume and hi <= volume):
+            raise ValueError(f"{name}.volume_range must lie in (-V, V] = ({-volume:.6g}, {volume:.6g}] m^3 "
+                             f"(V = {volume:.6g} m^3, the displaced volume, which must stay positive), "
+                             f"got {short(self.volume_range.tolist())}")
+        radius2 = float(np.sum(((self.position - centre) / semi_axes) ** 2))
+        if not radius2 <= 1.0:
+            raise ValueError(f"{name}.position {self.position.tolist()} is outside the hull ellipsoid "
+                             f"(centre {centre.tolist()}, semi-axes {semi_axes.tolist()}): "
+                             f"sum(((r - c)/a)^2) = {radius2:.6g}, must be <= 1")
 
     def to_dict(self) -> dict:
         return {"position": self.position.tolist(), "volume_range": self.volume_range.tolist(),
@@ -313,6 +363,9 @@ class VehicleParams:
             if np.abs(getattr(self, field)).max() > hi:
                 raise ValueError(f"vehicle.{field} must be within {hi:g} m of the body origin per axis, "
                                  f"got {getattr(self, field).tolist()}")
+        if self.buoyancy_engine is not None:
+            self.buoyancy_engine.check_hull("vehicle.buoyancy_engine", self.volume, self.hull_centre,
+                                            self.semi_axes)
         if self.hull_inertia is not None:
             set_("hull_inertia", _vector("vehicle.hull_inertia", self.hull_inertia, (3, 3)))
             if np.abs(self.hull_inertia).max() > INERTIA_MAX:
@@ -321,6 +374,7 @@ class VehicleParams:
             # The CG-centred inertia J_b + m_b hat(r_g) hat(r_g) is what must be positive definite.
             _finite_derived("hull inertia about the CG", self.hull_inertia_cg)
             _spd("vehicle.hull_inertia (about the hull CG)", self.hull_inertia_cg)
+            _triangle("vehicle.hull_inertia", self.hull_inertia_cg)
         if self.added_inertia is not None:
             set_("added_inertia", _vector("vehicle.added_inertia", self.added_inertia, (6, 6)))
             if np.abs(self.added_inertia).max() > INERTIA_MAX:

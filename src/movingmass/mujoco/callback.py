@@ -24,6 +24,7 @@ which suspends our callbacks while compiling.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import mujoco
@@ -74,8 +75,9 @@ def _m_index(m: mujoco.MjModel, dof: int):
     return np.array(index), np.array(rows) * 6 + np.array(cols)
 
 
-def _engine(m: mujoco.MjModel, body: int, name: str):
-    """(act address, site position) of the buoyancy engine actuator ``name`` on hull ``body``."""
+def _engine(m: mujoco.MjModel, body: int, name: str, volume: float):
+    """(act address, site position) of the buoyancy engine actuator ``name`` on hull ``body``
+    (displaced volume ``volume`` [m^3]); the plugin's rules (mjplugin/README.md)."""
     if not name:
         return -1, np.zeros(3)
     a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
@@ -88,6 +90,15 @@ def _engine(m: mujoco.MjModel, body: int, name: str):
             or m.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE):
         raise ValueError(f"engine actuator {name!r} must be a force-free integrator (gaintype fixed, "
                          f"gainprm 0, no bias, one act) on a site of the hull body")
+    lo, hi = (float(x) for x in m.actuator_actrange[a])
+    # The tank's limits, as the plugin and VehicleParams (BuoyancyEngine.check_hull): MuJoCo
+    # compiles actrange="nan ..." and an unlimited activation, and V + dV must stay positive.
+    if not (m.actuator_actlimited[a] and math.isfinite(lo) and math.isfinite(hi) and lo < hi
+            and lo > -volume and hi <= volume):
+        raise ValueError(f"engine actuator {name!r}: its actrange (the tank's limits dV_min dV_max "
+                         f"[m^3]) must be limited with -V < dV_min < dV_max <= V = {volume:.6g} m^3, "
+                         f"got {'' if m.actuator_actlimited[a] else 'an unlimited activation, '}"
+                         f"\"{lo:.6g} {hi:.6g}\"")
     return int(m.actuator_actadr[a]), m.site_pos[site].copy()
 
 
@@ -109,7 +120,7 @@ def _parse(m: mujoco.MjModel) -> tuple[VehicleHydro, ...]:
         hydro = HydroDescription.from_model(m, body)
         dof = int(m.jnt_dofadr[jnt])
         index, flat = _m_index(m, dof)
-        act, position = _engine(m, body, hydro.engine)
+        act, position = _engine(m, body, hydro.engine, hydro.volume)
         vehicles.append(VehicleHydro(body_name, body, dof, hydro, index, flat, act, position))
     return tuple(vehicles)
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
 from movingmass.errors import short as _short
-from movingmass.params import _vector
+from movingmass.params import COEFFICIENT_MAX, INERTIA_MAX, _vector
 
 __all__ = ["PLUGIN_NAME", "TEXT_PREFIX", "COEFFICIENTS", "ATTRIBUTES", "HydroDescription",
            "hull_carrier"]
@@ -48,7 +48,8 @@ _DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 MAX_LENGTH = 1e6          # m
 MAX_DENSITY = 1e6         # kg/m^3
 MAX_VOLUME = 1e19         # m^3
-MAX_COEFFICIENT = 1e12    # damping and lift/drag coefficients, SI
+MAX_COEFFICIENT = COEFFICIENT_MAX   # damping and lift/drag coefficients, SI (the scenario's)
+MAX_INERTIA = INERTIA_MAX           # largest |entry| of added_inertia (the scenario's)
 MIN_POSITIVE = 1e-150     # smallest non-zero magnitude: its square must not underflow
 AXIS_TOL = 1e-9           # unit and orthogonal axes: printed with 17 digits, exact to ~1e-16
 SYMMETRY_RTOL = 1e-12     # round-off of a symmetric product, as VehicleParams
@@ -109,9 +110,9 @@ class HydroDescription:
             if low < -SYMMETRY_RTOL:
                 raise ValueError(f"added_inertia must be positive semi-definite, but its smallest "
                                  f"eigenvalue is {low * scale:.6g}")
-            if scale > self.density * MAX_LENGTH ** 5:
-                raise ValueError(f"added_inertia entries must be at most rho L^5 = "
-                                 f"{self.density * MAX_LENGTH ** 5:g}, got {scale:g}")
+            if scale > MAX_INERTIA:
+                raise ValueError(f"added_inertia entries must be at most {MAX_INERTIA:g} in "
+                                 f"magnitude, got {scale:g}")
         set_("added_inertia", theta)
         for name in ("damping_linear", "damping_quadratic"):
             d = _array(name, getattr(self, name), (6,))

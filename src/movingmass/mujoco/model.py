@@ -35,7 +35,7 @@ from movingmass.mujoco.hydro import PLUGIN_NAME, TEXT_PREFIX, HydroDescription, 
 from movingmass.mujoco.layout import ACTUATORS, ENGINE, HULL, MASS, SLIDER_JOINTS
 from movingmass.mujoco.slots import compiling
 from movingmass.control import equilibrium
-from movingmass.params import VehicleParams
+from movingmass.params import POINT_MASS_INERTIA, VehicleParams
 
 __all__ = ["MODELS_DIR", "DEFAULT_MODEL", "MODEL_DIR", "MODEL_XML", "SCENE_XML", "model_names", "template_path", "HYDRO_BACKENDS", "EPS_INERTIA", "PLUGIN_NAME",
            "SLIDER_JOINTS", "ACTUATORS", "build_spec", "build_model", "build_multi_spec",
@@ -56,7 +56,7 @@ def template_path(model: str = DEFAULT_MODEL, scene: bool = False) -> Path:
 HYDRO_BACKENDS = ("callback", "plugin", "mujoco_fluid", "none")
 # The point mass needs a non-zero inertia in MuJoCo; the hull gives up the same amount, so the
 # total rotational inertia is exactly the paper's (the mass only translates relative to the hull).
-EPS_INERTIA = 1e-6
+EPS_INERTIA = POINT_MASS_INERTIA  # (VehicleParams' triangle check counts it)
 # Relative tolerance of check_model: the XML prints numbers with 16-17 significant digits and
 # the compiler diagonalises the inertia (eigen-decomposition, ~1e-15 relative); 1e-10 is far
 # above that round-off and far below any real mismatch (a number typed to 6 digits: ~1e-7).
