@@ -97,7 +97,10 @@ def test_slider_box_is_the_mujoco_slide_range():
 
 
 def test_render_of_a_diverging_run_is_exit_3_and_writes_nothing(tmp_path):
-    scen = _scenario_file(tmp_path, {"controller": {"K": [1e8, 1e8, 1e8]}, "t_final": 0.2})
+    # Gains of 1e8 used to make it diverge; the step check now refuses them (exit 2: dt is past
+    # RK4's stable step). A mass thrown at the hull's wall at 1e6 m/s passes it (the wall is
+    # not in the linearization) and makes MuJoCo's limit blow up at the first step.
+    scen = _scenario_file(tmp_path, {"initial": {"mass_velocity": [0.0, 0.0, 1e6]}, "t_final": 0.2})
     out = tmp_path / "v.mp4"
     rc, _, err = _cli("render", scen, "-o", out, "--size", "32x32", "--fps", "10")
     assert rc == 3, err
@@ -148,7 +151,10 @@ def test_malformed_numbers_and_nesting_are_exit_2(tmp_path, text, words):
 
 
 def test_mujoco_warning_during_simulate_is_exit_3(tmp_path):
-    scen = _scenario_file(tmp_path, {"controller": {"K": [1e8, 1e8, 1e8]}, "t_final": 0.2})
+    # Gains of 1e8 used to make it diverge; the step check now refuses them (exit 2: dt is past
+    # RK4's stable step). A mass thrown at the hull's wall at 1e6 m/s passes it (the wall is
+    # not in the linearization) and makes MuJoCo's limit blow up at the first step.
+    scen = _scenario_file(tmp_path, {"initial": {"mass_velocity": [0.0, 0.0, 1e6]}, "t_final": 0.2})
     rc, _, err = _cli("simulate", "--model", "mujoco", "--scenario", scen, "--out", tmp_path / "o.npz")
     assert rc == 3, err
     _assert_one_line_error(err, "simulation diverged", "MuJoCo warning")

@@ -61,6 +61,7 @@ from movingmass._paths import model_names
 from movingmass.errors import short
 from movingmass.params import VehicleParams, _positive, _vector
 from movingmass.reference.equations import state_to_case1, zero_control
+from movingmass.reference.step_limit import largest_stable_step
 from movingmass.state import State
 
 __all__ = ["Scenario", "ControllerSpec", "default_scenario", "load_scenario", "parse_scenario",
@@ -293,6 +294,27 @@ def _check_mass_position(where: str, r: np.ndarray, vehicle: VehicleParams) -> N
                          f"(the largest box inside the hull): MuJoCo would start with its limits violated")
 
 
+def _check_step(dt: float, vehicle: VehicleParams, controller: ControllerSpec, initial: State,
+                current: np.ndarray) -> None:
+    """scenario.dt within the largest stable RK4 step of the linearization at the initial state
+    (movingmass.reference.step_limit; the rule is docs/reliability.md's "The step")."""
+    control = controller.build()
+    if np.any(current != 0):   # the equations hold in the water's frame
+        from movingmass.reference.water import ground_frame_callable, to_water_frame
+        initial, control = to_water_frame(initial, 0.0, current), ground_frame_callable(control, current)
+    h_max, lam = largest_stable_step(vehicle.arrays(), initial, control)
+    if np.isnan(h_max):
+        raise ValueError("scenario.initial: the equations of motion at the initial state overflow "
+                         "double precision (their linearization is not finite): the velocities, "
+                         "angular velocities or gains are too large")
+    if dt > h_max:
+        raise ValueError(f"scenario.dt = {dt:g} s is larger than the largest stable RK4 step, "
+                         f"{h_max:.3g} s, for the vehicle's fastest mode at the initial state "
+                         f"(eigenvalue {lam.real:.3g}{lam.imag:+.3g}i 1/s; docs/reliability.md "
+                         f"\"The step\"): set dt <= {h_max:.3g} s, or lower the gains, damping or "
+                         f"speeds that make the mode fast")
+
+
 def _whole(ratio: float) -> bool:
     return abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
 
@@ -380,6 +402,7 @@ def parse_scenario(data: dict) -> Scenario:
         raise ValueError(f"scenario: {samples:.3g} output samples (t_final / output_interval + 1) is "
                          f"more than {MAX_SAMPLES:.0e} (MAX_SAMPLES, ~1.5 KB each in memory): set "
                          f"scenario.output_interval to at least {t_final / (MAX_SAMPLES - 1):.3g} s")
+    _check_step(dt, vehicle, controller, initial, current)
     if not isinstance(d["name"], str):
         raise ValueError(f"scenario.name must be a string, got {short(d['name'])}")
     if len(d["name"]) > 200:

@@ -90,8 +90,9 @@ def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
     def fun(s, y):
         count[0] += 1
         if count[0] > budget:
-            where[0] = s
             raise _OverBudget
+        if s > where[0]:   # the latest time reached (a NaN step size gives s = nan: skipped)
+            where[0] = s
         return rhs(s, y, params, control)
 
     edges = [0, t.size - 1] if progress is None else np.unique(np.linspace(0, t.size - 1, 21).astype(int))
