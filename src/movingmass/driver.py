@@ -16,7 +16,7 @@ from movingmass._progress import Progress
 from movingmass.scenario import Scenario
 from movingmass.state import State
 
-__all__ = ["MODELS", "Trajectory", "simulate"]
+__all__ = ["MODELS", "Trajectory", "simulate", "check_mass_in_box"]
 
 MODELS = ("reference", "mujoco")
 
@@ -45,8 +45,46 @@ def simulate(scenario: Scenario, model: str = "reference", hydro: str = "auto",
     (reference) or physics steps (MuJoCo); options: passed to
     :func:`movingmass.mujoco.simulate.simulate_mujoco` (integrator, control_mode, ...).
 
-    Raises ValueError for a bad model or option; the models' own errors otherwise.
+    Raises ValueError for a bad model or option; :class:`movingmass.errors.SimulationDiverged`
+    where the moving mass reaches the hull's wall (:func:`check_mass_in_box`; ``at_wall="ignore"``
+    returns such a run); the models' own errors otherwise.
     """
+    at_wall = options.pop("at_wall", "raise")
+    if at_wall not in ("raise", "ignore"):
+        raise ValueError(f"at_wall must be 'raise' or 'ignore', got {at_wall!r}")
+    run = _simulate(scenario, model, hydro, progress, **options)
+    if at_wall == "raise":
+        check_mass_in_box(run)
+    return run
+
+
+def check_mass_in_box(run: Trajectory) -> None:
+    """SimulationDiverged if the moving mass is outside the slide box c +- a/sqrt(3) (the MuJoCo
+    model's slide ranges, VehicleParams.slider_box) at any sample.
+
+    That box is where the two models part: the reference has no walls, MuJoCo's slide limits
+    stop the mass. Up to it they agree (to 1e-13..1e-6 m in the runs of docs/reliability.md,
+    "Where the models part"); past it they differed by 4e-3 m to 12 m within 0.05 s with exit 0.
+    Checked at the output samples (a touch between two samples goes unseen).
+    """
+    from movingmass.errors import SimulationDiverged
+    box = run.scenario.vehicle.slider_box
+    r = run.states.mass_position
+    outside = np.any((r < box[:, 0]) | (r > box[:, 1]), axis=-1)
+    if np.any(outside):
+        k = int(np.argmax(outside))
+        raise SimulationDiverged(
+            f"the moving mass reached the hull's wall (the slide box c +- a/sqrt(3) of MuJoCo's "
+            f"limits) at t = {run.t[k]:.6g} s, at {np.round(r[k], 6).tolist()} m ({model_name(run)}): "
+            f"past it the reference (no walls) and MuJoCo (slide limits) are different models; "
+            f"lower the speeds, rates or gains that throw the mass, or shorten t_final")
+
+
+def model_name(run: Trajectory) -> str:
+    return run.model if run.model == "reference" else f"{run.model}, {run.backend}"
+
+
+def _simulate(scenario: Scenario, model: str, hydro: str, progress, **options) -> Trajectory:
     if model not in MODELS:
         raise ValueError(f"model must be one of {MODELS}, got {model!r}")
     if model == "reference":
