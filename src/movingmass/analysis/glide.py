@@ -41,6 +41,8 @@ from movingmass.reference.equations import State, case2_rhs, state_to_case2
 
 __all__ = [
     "NoSteadyGlide",
+    "check_mass_in_hull",
+    "MAX_SPEED",
     "SteadyGlide",
     "SteadySpiral",
     "closed_form_glide",
@@ -164,11 +166,30 @@ def _check_angle(params: VehicleParams, xi: float) -> None:
                             f"possible {'dive' if xi < 0 else 'climb'} is {np.degrees(bound):.4f} deg")
 
 
+# Ten times the fastest torpedo: beyond it lift and drag K V^2 leave the solver's range (at
+# 1e6 m/s its Jacobian was singular to round-off, "Singular matrix"; 1e308 overflowed, "(34,
+# 'Numerical result out of range')").
+MAX_SPEED = 1e3
+
+
 def _check_speed(speed: float) -> float:
     speed = float(speed)
-    if not np.isfinite(speed) or speed <= 0:
-        raise ValueError(f"speed must be a positive number [m/s], got {speed!r}")
+    if not np.isfinite(speed) or not 0 < speed <= MAX_SPEED:
+        raise ValueError(f"speed must be in (0, {MAX_SPEED:g}] m/s, got {speed!r}")
     return speed
+
+
+def check_mass_in_hull(params: VehicleParams, r, what: str) -> None:
+    """ValueError (NoSteadyGlide) unless r (3,) [m] lies strictly inside the hull ellipsoid,
+    sum(((r - c)/a)^2) < 1: the rule of every mode (glide, glide from pitch, spiral), and of the
+    scenario's initial mass (the point mass cannot sit in or beyond the hull's skin)."""
+    c, a = params.hull_centre, params.semi_axes
+    r = np.asarray(r, dtype=float)
+    radius2 = float(np.sum(((r - c) / a) ** 2))
+    if not radius2 < 1.0:
+        raise NoSteadyGlide(f"{what}: the mass at {np.round(r, 9).tolist()} m is not inside the hull "
+                            f"ellipsoid (centre {c.tolist()}, semi-axes {a.tolist()}): "
+                            f"sum(((r - c)/a)^2) = {radius2:.6g}, must be < 1")
 
 
 def _alpha_of(k: dict, xi: float) -> float:
@@ -197,8 +218,10 @@ def _check_engine(params: VehicleParams, dv: float, m0: float) -> None:
 
 def _mass_z(params: VehicleParams, mass_z: float) -> float:
     r3 = float(mass_z)
-    if not np.isfinite(r3):
-        raise ValueError(f"mass_z (r_p3) must be a finite number [m], got {mass_z!r}")
+    c3, a3 = float(params.hull_centre[2]), float(params.semi_axes[2])
+    if not np.isfinite(r3) or not abs(r3 - c3) < a3:
+        raise ValueError(f"mass_z (r_p3) must be a finite number [m] inside the hull, |r_p3 - c_3| < "
+                         f"a_3 = {a3:g} m about c_3 = {c3:g} m, got {mass_z!r}")
     return r3
 
 
@@ -238,7 +261,10 @@ def closed_form_glide(params: VehicleParams, glide_angle: float, speed: float, m
     m_f1, m_f3 = params.theta[3, 3], params.theta[5, 5]
     r1 = -r3 * np.tan(theta) + ((m_f3 - m_f1) * v1 * v3 + (k["K_M0"] + k["K_M"] * alpha) * speed ** 2) \
         / (mbar * g * np.cos(theta))
-    return _glide(params, xi, speed, alpha, float(m0), (r1, 0.0, r3), check_engine)
+    out = _glide(params, xi, speed, alpha, float(m0), (r1, 0.0, r3), check_engine)
+    if check_engine:
+        check_mass_in_hull(params, out.mass_position, f"the closed-form glide at {np.degrees(xi):.6g} deg")
+    return out
 
 
 # ----- (b) root solves of the full vector field ---------------------------------------------------
@@ -259,8 +285,13 @@ def _scale(params: VehicleParams) -> float:
 
 
 def _solve(fun, x0, what: str, scale: float):
-    sol = least_squares(fun, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    worst = float(np.abs(fun(sol.x)).max())
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            sol = least_squares(fun, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+            worst = float(np.abs(fun(sol.x)).max())
+    except (OverflowError, np.linalg.LinAlgError, FloatingPointError) as exc:
+        raise NoSteadyGlide(f"no steady glide found for {what}: the root solve left double precision "
+                            f"({exc}); the inputs are beyond the vehicle's range") from None
     if not np.all(np.isfinite(sol.x)) or worst > RESIDUAL_RTOL * scale:
         raise NoSteadyGlide(f"no steady glide found for {what} (the root solve stopped with a residual of "
                             f"{worst:.3g}, bound {RESIDUAL_RTOL * scale:.3g})")
@@ -299,6 +330,7 @@ def steady_glide(params: VehicleParams, glide_angle: float, speed: float, mass_z
     m0 = params.net_buoyancy - rho * dv
     alpha = float(np.arctan2(v3, v1))
     out = _glide(params, theta - alpha, float(np.hypot(v1, v3)), alpha, m0, (r1, 0.0, r3), check_engine)
+    check_mass_in_hull(params, out.mass_position, f"the glide at {np.degrees(xi):.6g} deg, {speed:.6g} m/s")
     return dataclasses.replace(out, velocity=np.array([v1, 0.0, v3]))
 
 
@@ -368,6 +400,8 @@ def glide_from_pitch(params: VehicleParams, pitch: float, net_buoyancy: float, m
                         f"pitch {np.degrees(theta):.6g} deg, m0 {m0:.6g} kg", scale)
     alpha = float(np.arctan2(v3, v1))
     out = _glide(params, theta - alpha, float(np.hypot(v1, v3)), alpha, m0, (r1, 0.0, r3), False)
+    check_mass_in_hull(params, out.mass_position, f"the glide at pitch {np.degrees(theta):.6g} deg, "
+                                                  f"m0 {m0:.6g} kg")
     return dataclasses.replace(out, velocity=np.array([v1, 0.0, v3]), pitch=theta)
 
 
@@ -638,11 +672,7 @@ def _check_spiral_inputs(params: VehicleParams, mass_position, engine_volume) ->
         r = None
     if r is None or r.shape != (3,) or not np.all(np.isfinite(r)):
         raise ValueError(f"mass_position must be three finite numbers [m] (body axes), got {mass_position!r}")
-    c, a = params.hull_centre, params.semi_axes
-    radius2 = float(np.sum(((r - c) / a) ** 2))
-    if not radius2 < 1.0:
-        raise ValueError(f"mass_position {r.tolist()} is not inside the hull ellipsoid (centre "
-                         f"{c.tolist()}, semi-axes {a.tolist()}): sum(((r - c)/a)^2) = {radius2:.6g}, must be < 1")
+    check_mass_in_hull(params, r, "mass_position")
     try:
         dv = float(engine_volume)
     except (TypeError, ValueError):
