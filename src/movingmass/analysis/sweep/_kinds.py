@@ -8,7 +8,7 @@
 * ``mission``: a short run (movingmass.simulate) and its summary (movingmass.analysis.summary).
 
 A row that cannot be evaluated is not an error of the sweep: its status says why (``invalid``:
-a ValueError, e.g. a drawn value no scenario accepts; ``no_glide``: NoSteadyGlide; ``budget``:
+a ValueError or an OverflowError, e.g. a drawn value no scenario accepts; ``no_glide``: NoSteadyGlide; ``budget``:
 BudgetExceeded; ``diverged``: any other SimulationDiverged) and its error column gives the message.
 Anything else (a bug) propagates.
 """
@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from movingmass.analysis.glide import NoSteadyGlide, glide_from_pitch, steady_glide
-from movingmass.analysis.stability.point import (MAP_COLUMNS, OMEGA_DT, linear_row, nonlinear_rows,
-                                                 point_gains)
+from movingmass.analysis.stability.point import (MAP_COLUMNS, OMEGA_DT, SAMPLE, linear_row,
+                                                 nonlinear_rows, point_gains)
 from movingmass.errors import BudgetExceeded, SimulationDiverged, short
 
 __all__ = ["KINDS", "kind_of", "outcome", "STATUSES"]
@@ -34,12 +34,15 @@ STATUSES = ("ok", "invalid", "no_glide", "budget", "diverged")
 
 def outcome(exc: BaseException) -> tuple:
     """(status, one-line message) of a row's failure."""
-    status = ("no_glide" if isinstance(exc, NoSteadyGlide) else "invalid" if isinstance(exc, ValueError)
+    status = ("no_glide" if isinstance(exc, NoSteadyGlide)
+              else "invalid" if isinstance(exc, (ValueError, OverflowError))
               else "budget" if isinstance(exc, BudgetExceeded) else "diverged")
     return status, " ".join(str(exc).split())[:500] or type(exc).__name__
 
 
-ROW_ERRORS = (ValueError, SimulationDiverged)
+# An overflow (OverflowError: float ** of a huge drawn value) is the row's input out of range, not
+# a bug: the row stays a row, "invalid", instead of stopping the sweep.
+ROW_ERRORS = (ValueError, SimulationDiverged, OverflowError)
 
 
 def _flatten(values: dict) -> dict:
@@ -111,6 +114,9 @@ class _Kind:
 def _positive_or_none(where, value, allow_none=True, positive=True):
     if value is None and allow_none:
         return
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e308:
+        raise ValueError(f"{where} must be a number within float range, got an integer of "
+                         f"{len(str(abs(value)))} digits")
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or (positive and value <= 0):
         need = "a positive finite number" if positive else "a finite number"
@@ -145,6 +151,11 @@ class Stability(_Kind):
             raise ValueError(f"{where} must be at most pi, got {value!r}")
         if key == "growth_factor" and not value > 1:
             raise ValueError(f"{where} must exceed 1, got {value!r}")
+        if key == "dt" and value is not None and not value <= SAMPLE:
+            # The tilt runs sample every SAMPLE s and step a whole number of times per sample: a
+            # longer step silently became SAMPLE (dt = 100 ran at 0.05 s).
+            raise ValueError(f"{where} must be at most the tilt runs' sample interval {SAMPLE:g} s "
+                             f"(it is rounded down to divide it), got {value!r}")
 
     def check_row(self, options):
         options = super().check_row(options)

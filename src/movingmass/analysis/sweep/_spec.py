@@ -139,7 +139,14 @@ def _assign(data: dict, path: str, value) -> None:
 
 
 def _number(where: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where} must be a finite number, got {short(value)}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:   # a JSON integer of 400 digits: math.isfinite raised, unnamed
+        raise ValueError(f"{where} must be a number within float range, got an integer of "
+                         f"{len(str(abs(value)))} digits") from None
+    if not finite:
         raise ValueError(f"{where} must be a finite number, got {short(value)}")
     return value
 
