@@ -31,6 +31,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -192,6 +193,7 @@ def test_scenario_fuzz_mujoco(case):
 CHILD = r"""
 import sys
 import numpy as np
+import pytest
 import mujoco
 import movingmass  # registers the plugin
 try:
@@ -282,3 +284,129 @@ def test_plugin_config_fuzz(case):
         if rc == 2:
             assert len(ours) == 1 and any(a in ours[0] for a in ATTRIBUTES + ("attribute", "viscosity")), ours
         assert list(Path(tmp).iterdir()) == []
+
+
+# ----- issue 18's classes: one sample of each (docs/reliability.md, "Issue 18's classes") ------
+ENGINE = {"position": [0.0, 0.0, 0.3], "volume_range": [-0.005, 0.005], "max_rate": 1e-4}
+# (class, scenario changes or JSON text, exit status, words the one line must hold)
+CLASS_SAMPLES = [
+    ("1 damping past the bound", {"vehicle": {"damping": {"linear": [1e13] * 6}}}, 2,
+     "scenario.vehicle.damping.linear"),
+    ("1 lift/drag past the bound", {"vehicle": {"lift_drag": {"K_r": 1e300}}}, 2, "scenario.vehicle.lift_drag.K_r"),
+    ("1 damping the step cannot hold", {"vehicle": {"damping": {"linear": [1e12] * 6}}}, 2, "scenario.dt"),
+    ("2 triangle inequality", {"vehicle": {"hull_inertia": [[1, 0, 0], [0, 1, 0], [0, 0, 5]]}}, 2,
+     "scenario.vehicle.hull_inertia"),
+    ("3 engine volume past -V", {"vehicle": {"buoyancy_engine": {**ENGINE, "volume_range": [-0.08, 0.02]}}}, 2,
+     "buoyancy_engine.volume_range"),
+    ("3 engine outside the hull", {"vehicle": {"buoyancy_engine": {**ENGINE, "position": [0, 0, 1.75]}}}, 2,
+     "buoyancy_engine.position"),
+    ("4 hopeless speed", {"initial": {"velocity": [1e20] * 3}}, 2, "scenario.dt"),
+    ("4 hopeless gain", {"controller": {"K": [1e20] * 3}}, 2, "scenario.dt"),
+    ("4 hopeless mass", {"vehicle": {"moving_mass": 1e-9}}, 2, "scenario.dt"),
+    ("5 models part at the wall", {"vehicle": {"moving_mass": 72.4}, "t_final": 0.05}, 3, "hull's wall"),
+    ("5 models part at the wall", {"initial": {"angular_velocity": [1e3, 0.0, 0.0]}, "t_final": 0.05}, 3,
+     "hull's wall"),
+    ("6 duplicate key", '{"vehicle": {"moving_mass": 5, "moving_mass": 6}}', 2, "'moving_mass'"),
+]
+
+
+def _one_line(rc, err, status, words):
+    ours = [ln for ln in err.strip().splitlines() if ln.strip() and not ln.startswith("WARNING: ")]
+    assert "Traceback" not in err, err
+    assert rc == status and len(ours) == 1, (rc, err)
+    for w in words:
+        assert w in ours[0], ours[0]
+
+
+def _samples(model):
+    return [pytest.param(c, status, words, id=f"{model}-{name}") for name, c, status, words in CLASS_SAMPLES]
+
+
+@pytest.mark.parametrize("change, status, words", _samples("reference"))
+def test_issue18_classes_reference(change, status, words, tmp_path):
+    scen, out = tmp_path / "s.json", tmp_path / "o.npz"
+    scen.write_text(change if isinstance(change, str) else json.dumps({**change, "t_final": change.get("t_final", 0.02)}))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["simulate", "--model", "reference", "--scenario", str(scen), "--out", str(out)])
+    _one_line(rc, err.getvalue(), status, [words])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+def test_issue18_models_part_at_the_wall_mujoco(tmp_path):
+    # The same rule for MuJoCo (a subprocess: its C side may print a WARNING line).
+    scen, out = tmp_path / "s.json", tmp_path / "o.npz"
+    scen.write_text(json.dumps({"vehicle": {"moving_mass": 72.4}, "t_final": 0.05}))
+    rc, err = _subprocess([sys.executable, "-m", "movingmass", "simulate", "--model", "mujoco",
+                           "--scenario", str(scen), "--out", str(out)])
+    _one_line(rc, err, 3, ["hull's wall", "mujoco"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--glide-angle", "-30", "--speed", "0.3", "--mass-z", "1"], ["mass_z"]),
+    (["--glide-angle", "-89.999", "--speed", "0.3"], ["not inside the hull"]),
+    (["--pitch", "-89.9", "--net-buoyancy", "0.5"], ["not inside the hull"]),
+    (["--glide-angle", "-30", "--speed", "1e308"], ["speed"]),
+    (["--glide-angle", "-30", "--speed", "1e6"], ["speed"]),
+], ids=["mass-z", "glide-angle", "pitch", "speed-1e308", "speed-1e6"])
+def test_issue18_glide_refusals(args, words):
+    # Item 9: the glide modes refuse a mass outside the hull, as the spiral did; huge speeds
+    # are refused naming the field (they printed "(34, 'Numerical result out of range')").
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["glide", "--scenario", str(ROOT / "renders" / "scenarios" / "rogue_glide.json"), *args])
+    _one_line(rc, err.getvalue(), 2, words)
+
+
+def test_issue18_sweep_rows_keep_their_status(tmp_path):
+    # Item 10: a row with speed 1e308 (it stopped the sweep with an unnamed overflow) and a row
+    # whose glide needs the mass outside the hull (reported "ok") stay rows with their status.
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps({"base": str(ROOT / "renders" / "scenarios" / "rogue_glide.json"),
+                                "kind": "glide", "options": {"check_engine": False},
+                                "grid": {"glide.glide_angle_deg": [-30.0, -89.999],
+                                         "glide.speed": [0.3, 1e308]}}))
+    out = tmp_path / "t.csv"
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["sweep", str(spec), "-o", str(out), "--workers", "1"])
+    assert rc == 0
+    import csv
+    rows = list(csv.DictReader(out.open()))
+    assert [r["status"] for r in rows] == ["ok", "invalid", "no_glide", "invalid"], rows
+    assert "speed" in rows[1]["error"] and "not inside the hull" in rows[2]["error"]
+
+
+@pytest.mark.parametrize("spec, words", [
+    ({"kind": "glide", "options": {"glide_angle_deg": -30.0}, "grid": {"glide.speed": ["BIG"]}},
+     ["spec.grid.glide.speed[0]", "401 digits"]),
+    ({"kind": "stability", "grid": {"stability.dt": [100.0]}}, None),
+], ids=["grid-10^400", "stability-dt-100"])
+def test_issue18_sweep_spec_values(spec, words, tmp_path):
+    # Item 10: a grid value of 10^400 is refused naming its path; dt = 100 in a stability sweep
+    # (it ran at 0.05 s) is a row refused naming stability.dt.
+    path, out = tmp_path / "spec.json", tmp_path / "t.csv"
+    path.write_text(json.dumps(spec).replace('"BIG"', "1" + "0" * 400))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["sweep", str(path), "-o", str(out), "--workers", "1"])
+    if words is not None:
+        _one_line(rc, err.getvalue(), 2, words)
+        return
+    import csv
+    rows = list(csv.DictReader(out.open()))
+    assert rc == 0 and rows[0]["status"] == "invalid" and "stability.dt" in rows[0]["error"], rows
+
+
+@pytest.mark.parametrize("attr, value, words", [
+    ("added_inertia", " ".join(["1e300" if r == c else "0" for r in range(6) for c in range(r, 6)]),
+     ["added_inertia", "1e+36"]),
+], ids=["added_inertia-1e300"])
+def test_issue18_plugin_bounds(attr, value, words):
+    # Item 1: the plugin takes the scenario's bound (it compiled 1e300).
+    from test_plugin_models import explicit_config, model_xml, vehicle
+    from movingmass.params import VehicleParams
+    cfg = explicit_config(VehicleParams())
+    cfg[attr] = value
+    rc, err = _subprocess([sys.executable, "-c", CHILD], stdin=model_xml([vehicle(VehicleParams(), config=cfg)]))
+    _one_line(rc, err, 2, words)
