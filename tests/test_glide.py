@@ -99,7 +99,7 @@ def test_refusals():
         steady_glide(ROGUE, np.radians(-30.0), 1.0, 0.04)     # m0 = 3.9 kg: the engine gives at most 0.5
     with pytest.raises(ValueError, match="lift_drag is required"):
         steady_glide(ROGUE.with_(lift_drag=None), np.radians(-30.0), 0.3)
-    with pytest.raises(ValueError, match="speed must be a positive number"):
+    with pytest.raises(ValueError, match=r"speed must be in \(0, 1000\] m/s"):
         steady_glide(ROGUE, np.radians(-30.0), 0.0)
     with pytest.raises(ValueError, match=r"glide angle must be in"):
         steady_glide(ROGUE, np.radians(-90.0), 0.3)

@@ -401,11 +401,16 @@ BAD = {
         'added_inertia="auto": .* give Theta entry .* not finite or below 1e-150'),
     "auto, semi-axes 1e200": (dict(volume="auto"), dict(size=(1e200,) * 3),
                               r"semi-axes .* must be in \(0, 1e\+06\] m"),
+    # Entries past 1e36 (the scenario's bound) are refused before the eigenvalue test; at the
+    # bound the test is still the scaled one.
     "indefinite theta 1e160": (
         dict(added_inertia=_num(_upper21(np.diag([1e160, 1e160, 1e160, 1e160, 1e160, -1e160])))),
-        {}, "added_inertia must be positive semi-definite, but its smallest eigenvalue is -1e\\+160"),
-    "indefinite theta 1e160, 36 numbers": (
-        dict(added_inertia=_num(np.diag([1e160, 1e160, 1e160, 1e160, 1e160, -1e160]))),
+        {}, "added_inertia entries must be at most 1e\\+36 in magnitude, but entry \\(0, 0\\) is 1e\\+160"),
+    "indefinite theta 1e36": (
+        dict(added_inertia=_num(_upper21(np.diag([1e36, 1e36, 1e36, 1e36, 1e36, -1e36])))),
+        {}, "added_inertia must be positive semi-definite, but its smallest eigenvalue is -1e\\+36"),
+    "indefinite theta 1e36, 36 numbers": (
+        dict(added_inertia=_num(np.diag([1e36, 1e36, 1e36, 1e36, 1e36, -1e36]))),
         {}, "added_inertia must be positive semi-definite"),
     "theta nan": (dict(added_inertia=" ".join(["nan"] * 21)), {}, "added_inertia must be numbers"),
 }

@@ -162,7 +162,10 @@ def test_mujoco_warning_during_simulate_is_exit_3(tmp_path):
 
 
 def test_reference_failure_on_stiff_input_is_exit_3_within_its_budget(tmp_path):
-    scen = _scenario_file(tmp_path, {"controller": {"K": [1e12, 1e12, 1e12]}, "t_final": 0.05})
+    # dt = 5 us: within the largest stable RK4 step of these gains (8.8 us; a coarser dt is
+    # refused when the scenario is read); the reference still needs millions of evaluations.
+    scen = _scenario_file(tmp_path, {"controller": {"K": [1e12, 1e12, 1e12]}, "t_final": 0.05,
+                                     "dt": 5e-6, "output_interval": 1e-3})
     start = time.monotonic()
     rc, _, err = _cli("simulate", "--scenario", scen, "--out", tmp_path / "o.npz", timeout=60)
     assert rc == 3, err
