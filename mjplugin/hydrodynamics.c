@@ -797,11 +797,61 @@ static int hydro_nstate(const mjModel* m, int instance) {
 
 // MuJoCo calls init for every new mjData, and the compiler makes one while compiling, so a bad
 // configuration fails the compile with this message. Nothing is stored: plugin_data stays 0.
+// The largest timestep at which the explicit integration of the linear damping can be stable, or
+// 0 when there is none. A component D_i on the hull (and its children) decays at the rate
+// lambda = D_i / M_i, M_i the inertia in that component: the largest eigenvalue of M^-1 D is at
+// least D_i / M_ii, and M_ii is at most the subtree's mass (linear components) or the sum over its
+// bodies of (largest principal moment + mass x distance^2) with each distance bounded by the sum
+// of the frame offsets up the tree (angular components), plus Theta_ii. So the rate used here is a
+// lower bound of the fastest one, and a step refused here is unstable for certain. RK4 is stable
+// on the negative real axis up to h lambda = 2.785; Euler and the implicit integrators, which
+// integrate plugin forces explicitly, up to 2 (docs/reliability.md, "The step").
+static mjtNum damping_step_limit(const mjModel* m, const mmhHydro* h, int* component,
+                                 mjtNum* rate) {
+  mjtNum lin = m->body_subtreemass[h->body], ang = 0;
+  for (int b = h->body; b < m->nbody; b++) {
+    int a = b;
+    mjtNum dist = mju_norm3(m->body_ipos + 3 * b);
+    while (a != h->body && a > 0) {
+      dist += mju_norm3(m->body_pos + 3 * a);
+      a = m->body_parentid[a];
+    }
+    if (a != h->body) continue;  // not in the hull's subtree
+    const mjtNum* in = m->body_inertia + 3 * b;
+    ang += mju_max(in[0], mju_max(in[1], in[2])) + m->body_mass[b] * dist * dist;
+  }
+  *rate = 0;
+  *component = -1;
+  for (int i = 0; i < 6; i++) {
+    mjtNum mass = (i < 3 ? ang : lin) + h->theta[7 * i];
+    if (h->damping_linear[i] > 0 && mass > 0 && h->damping_linear[i] / mass > *rate) {
+      *rate = h->damping_linear[i] / mass;
+      *component = i;
+    }
+  }
+  if (*rate == 0) return 0;
+  return (m->opt.integrator == mjINT_RK4 ? 2.785 : 2.0) / *rate;
+}
+
 static int hydro_init(const mjModel* m, mjData* d, int instance) {
   char err[1000];
   mmhHydro h;
   if (mmh_hydro_configure(m, instance, &h, err, sizeof(err))) {
     mju_warning("%s", err);
+    return -1;
+  }
+  // Checked once, at compile time, against the compiled timestep (not in configure: a later
+  // change of opt.timestep must not make the per-thread cache skip the instance).
+  int component;
+  mjtNum rate, limit = damping_step_limit(m, &h, &component, &rate);
+  if (limit > 0 && m->opt.timestep > limit) {
+    const char* name = mj_id2name(m, mjOBJ_BODY, h.body);
+    mju_warning("movingmass.hydrodynamics on body '%s': " MMH_ATTR_DAMPING_LINEAR " component %d "
+                "= %g decays at a rate of at least %.3g 1/s, which needs timestep <= %.3g s for "
+                "%s; the model's timestep is %g s (lower the damping or the timestep)",
+                name ? name : "?", component, h.damping_linear[component], rate, limit,
+                m->opt.integrator == mjINT_RK4 ? "RK4 (h lambda <= 2.785)" :
+                "an explicit step of the plugin's forces (h lambda <= 2)", m->opt.timestep);
     return -1;
   }
   d->plugin_data[instance] = 0;

@@ -16,6 +16,15 @@ def _spd(rng, n, scale):
     return scale * (a @ a.T / n + 0.2 * np.eye(n))
 
 
+def _rigid_inertia(rng, scale):
+    """A rigid body's inertia about its CG (3, 3): second moments s_i > 0 of a mass distribution
+    along rotated axes, I = Q diag(s2 + s3, s1 + s3, s1 + s2) Q^T, so its principal moments keep
+    the triangle inequality (a random SPD matrix need not: VehicleParams and MuJoCo refuse it)."""
+    sec = scale * rng.uniform(0.1, 1.0, 3)
+    q = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    return q @ np.diag([sec[1] + sec[2], sec[0] + sec[2], sec[0] + sec[1]]) @ q.T
+
+
 @st.composite
 def vehicles(draw, full_theta=True):
     """Random vehicles: triaxial hull, r_g != 0, r_cb != 0 and (optionally) a full 6x6 Theta."""
@@ -33,7 +42,7 @@ def vehicles(draw, full_theta=True):
         from movingmass._linalg import hat
         rg = hat(kwargs["hull_cg"])
         m_b = m - kwargs["moving_mass"]
-        kwargs["hull_inertia"] = _spd(rng, 3, m * a.mean() ** 2) - m_b * rg @ rg
+        kwargs["hull_inertia"] = _rigid_inertia(rng, m * a.mean() ** 2) - m_b * rg @ rg
     return VehicleParams(**kwargs)
 
 

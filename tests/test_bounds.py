@@ -269,3 +269,30 @@ def test_a_duplicate_key_in_a_sweep_spec_is_refused(tmp_path):
     with pytest.raises(ValueError, match="'kind' appears twice"):
         read_json_file(spec, "sweep spec")
     assert load_scenario is not None
+
+
+@pytest.mark.parametrize("timestep, integrator, refused", [(1e-3, "RK4", True), (3e-10, "RK4", True),
+                                                          (1e-10, "RK4", False), (1.9e-10, "Euler", True)])
+def test_the_plugin_refuses_a_damping_its_timestep_cannot_hold(timestep, integrator, refused):
+    # damping_linear = 1e12 (the bound) on the linear components of the default hull: the plugin
+    # bounds the rate from below by D / M with M <= 72.45 kg (the subtree) + Theta_33 = 76.7 kg
+    # (v3): 1.30e10 1/s, so RK4 needs timestep <= 2.785 / 1.30e10 = 2.14e-10 s, Euler 2 / 1.30e10
+    # = 1.53e-10 s. At 1 ms it compiled and blew up within 300 steps. (The true rate is higher:
+    # the slides let the hull move alone, 66.7 kg, and 1e-10 s is within both.)
+    from movingmass.mujoco.model import integrator_enum
+
+    def edit(spec):
+        p = spec.plugins[0]
+        p.config = {**dict(p.config), "damping_linear": "0 0 0 1e12 1e12 1e12"}
+        spec.option.timestep = timestep
+        spec.option.integrator = integrator_enum(integrator)
+    if refused:
+        with pytest.raises(ValueError, match=r"damping_linear component 5 = 1e\+12 .* needs timestep <= "):
+            _plugin_model_with(VehicleParams(), edit)
+    else:
+        m = _plugin_model_with(VehicleParams(), edit)
+        d = mujoco.MjData(m)
+        d.qvel[:3] = 0.5   # a motion to damp
+        mujoco.mj_step(m, d, 300)
+        assert np.all(np.isfinite(d.qvel)) and not d.warning.number.any()
+        assert np.abs(d.qvel[:3]).max() < 0.5
