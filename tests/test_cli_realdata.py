@@ -49,6 +49,10 @@ def test_calibrate_json_keys(calibrated):
     assert h["w_r2"] > 0.8 and h["w_rms_smoothed"] < 0.5 * h["w_rms"]
     assert h["speed_rms"] is not None and h["speed_rms"] < 0.1
     assert 1.0 < report["alpha_median_deg"] < 6.0
+    # The static pitch relation from m_battpos and the pump (item 6a): the segment's pitch spans
+    # +-26 deg between dives and climbs; predicted from the battery and the pump within a degree.
+    assert list(report["pitch"]) == ["train_rms_deg", "holdout_rms_deg"]
+    assert 0 < report["pitch"]["holdout_rms_deg"] < 1.0
 
 
 def test_fitted_scenario_is_read_by_glide_and_simulate(calibrated, tmp_path, capsys):
@@ -109,3 +113,57 @@ def test_refusals_write_nothing(tmp_path, capsys):
     bad.write_text("time,pressure,pitch,buoyancy_drive,density\n1,20,-0.4,-200,1005\n1,21,-0.4,-200,1005\n")
     _refused(["flight", str(bad), "--scenario", SCENARIO, "-o", str(tmp_path / "f.csv")], capsys, tmp_path,
              "duplicated timestamps")
+
+
+def test_a_table_and_a_speed_csv_give_the_binary_files_results(calibrated, tmp_path, capsys):
+    """The same record as a CSV table (the issue's column names and units) and the DVL as a
+    CSV of time, speed: the same report as from the Slocum files."""
+    from movingmass.analysis.realdata.readers import read_data, read_speed
+
+    report, _ = calibrated
+    d = read_data([Path(p) for p in SEGMENT])
+    cols = {"time": d.time, "pressure": d.pressure, "pitch": d.pitch, "buoyancy_drive": d.buoyancy_drive,
+            "density": d.density, "battery_position": d.battery_position}
+    table = tmp_path / "comet.csv"
+    table.write_text(",".join(cols) + "\n" + "\n".join(
+        ",".join(repr(float(v[k])) for v in cols.values()) for k in range(len(d))) + "\n")
+    t, u = read_speed(DVL)
+    speed = tmp_path / "dvl.csv"
+    speed.write_text("time,speed\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in zip(t, u)) + "\n")
+    assert main(["calibrate", str(table), "--scenario", SCENARIO, *COMET, "--speed", str(speed),
+                 "--fit", "K_D0,hull_mass", "--holdout", "second-half", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["profiles"] == report["profiles"]
+    # The same numbers (repr round-trips every float): the same fit to its tolerance.
+    for side in ("train", "holdout"):
+        for key in ("w_rms", "speed_rms"):
+            assert got[side][key] == pytest.approx(report[side][key], rel=1e-9)
+
+
+@pytest.mark.slow   # ~11 s on loaded cores (20 s of MuJoCo with Python servos at every stage)
+def test_replay_scenario_starts_on_the_record(calibrated):
+    """The replay (analysis/realdata/replay.py) of 20 s of the fixture: its scenario carries the
+    record's battery and pump as schedules and starts at the record's depth and pitch."""
+    from movingmass.analysis.realdata.readers import read_data
+    from movingmass.analysis.realdata.replay import EVERY, compare_replay, replay_scenario
+    from movingmass.driver import simulate
+    from movingmass.scenario import parse_scenario
+
+    _, fitted = calibrated
+    d = read_data([Path(p) for p in SEGMENT])
+    pitch = d.corrected_pitch(0.86, -0.004)
+    first = int(np.argmax(d.pressure > 15.0))            # a dive, 15 dbar down
+    last = first + 20
+    sc = replay_scenario(json.loads(fitted.read_text()), d, pitch, 0.22, first, last)
+    assert len(sc["controller"]["engine_volume_schedule"]) == len(range(0, last - first + 1, EVERY))
+    # The pump's record (-230.5 cc here) within the model's stroke (+-230 cc).
+    assert sc["controller"]["engine_volume_schedule"][0][1] == pytest.approx(
+        float(np.clip(d.buoyancy_drive[first] * 1e-6, -2.3e-4, 2.3e-4)), rel=1e-15)
+    run = simulate(parse_scenario(sc), model="mujoco")
+    res = compare_replay(run, d, pitch, first, last)
+    # At t = 0 the run is the record (depth to the density's conversion, pitch exactly); 20 s
+    # later a steady dive of ~0.15 m/s cannot be more than a few metres off.
+    s = res["_series"]
+    assert abs(s["depth_model"][0] - s["depth_record"][0]) < 1e-9
+    assert abs(s["pitch_model"][0] - s["pitch_record"][0]) < 1e-9
+    assert res["depth_rms_m"] < 3.0

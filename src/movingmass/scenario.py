@@ -17,13 +17,20 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
                                "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                                "K_MY", "K_r"} (Leonard & Graver's names and units; missing: 0),
                   "buoyancy_engine": null | {"position": [3] (body, m), "volume_range":
-                               [dV_min, dV_max] (m^3), "max_rate": r (m^3/s)}},
+                               [dV_min, dV_max] (m^3), "max_rate": r (m^3/s)},
+                  "compressibility": eps (1/Pa, in [0, 1e-8]; 0: incompressible): the hull's
+                               volume is V0 (1 - eps p), p the gauge hydrostatic pressure at the
+                               centre of buoyancy; the engine's dV is added unchanged},
       "controller": {"type": "potential_shaping" | "damped_potential_shaping" | "hold" | "none",
                      "K": [k1, k2, k3] (N/m), "D": [d1, d2, d3] (N s/m),
                      "setpoint": [3] (body, m), "feedforward": [3] (N) (type "hold" only:
                                  u = feedforward - K (r - setpoint) - D r-dot; else [0, 0, 0]),
                      "pump_rate": [[t, rate], ...] (s, m^3/s: the engine's pump, linear between
-                                  breakpoints, held outside them; [] = no pumping)},
+                                  breakpoints, held outside them; [] = no pumping),
+                     "setpoint_schedule": [[t, x, y, z], ...] (s, m; type "hold": a recorded
+                                  set-point, linear between rows; [] = the constant setpoint),
+                     "engine_volume_schedule": [[t, dV], ...] (s, m^3: a recorded engine volume
+                                  the pump follows, control.volume_servo; not with pump_rate)},
       "initial": {"position": [3] (world, m), "quaternion": [w, x, y, z] (body to world),
                   "velocity": [3] (body, m/s), "angular_velocity": [3] (body, rad/s),
                   "mass_position": [3] (body, m), "mass_velocity": [3] (body, m/s),
@@ -32,8 +39,16 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
       "t_final": seconds, "dt": seconds (the fixed-step models' step),
       "output_interval": null | seconds (the spacing of the output samples; null: dt; a whole
                          multiple of dt that divides t_final),
-      "environment": {"current": [3] (uniform current, world frame, m/s; [0, 0, 0])}
+      "environment": {"current": [3] (uniform current, world frame, m/s; [0, 0, 0]),
+                      "density_profile": null (constant vehicle.fluid_density) |
+                          [[depth, density], ...] (m, kg/m^3; depth = -z, the sea surface is
+                          z = 0; 2 to 256 rows, depths strictly increasing; linear between
+                          rows, the end densities held beyond them and above the surface)}
     }
+
+The density profile and the compressibility change the buoyancy only (the hull's and the
+engine's, docs/hydrodynamics.md, "The water column"); the added inertia, lift/drag and a neutral
+hull_mass keep vehicle.fluid_density.
 
 Every number must be a JSON number (not a string such as "1.5", not true/false). The initial
 mass must lie strictly inside the hull ellipsoid, sum ((r - c)_i / a_i)^2 < 1 (c: hull_centre; a
@@ -56,18 +71,19 @@ from pathlib import Path
 import numpy as np
 
 from movingmass._json import check_object, read_json_file
-from movingmass.control import DOWN_QUATERNION, damped_potential_shaping, hold_mass, potential_shaping
+from movingmass.control.laws import DOWN_QUATERNION, volume_servo
+from movingmass.control.registry import CONTROLLERS, build_controller
 from movingmass._paths import model_names
 from movingmass.errors import short
 from movingmass.params import VehicleParams, _positive, _vector
-from movingmass.reference.equations import state_to_case1, zero_control
+from movingmass.reference.equations import state_to_case1
 from movingmass.reference.step_limit import largest_stable_step
 from movingmass.state import State
 
 __all__ = ["Scenario", "ControllerSpec", "default_scenario", "load_scenario", "parse_scenario",
            "CONTROLLER_TYPES", "DEFAULT_SPEED", "DEFAULT_GAMMA", "MAX_STEPS", "MAX_SAMPLES"]
 
-CONTROLLER_TYPES = ("potential_shaping", "damped_potential_shaping", "hold", "none")
+CONTROLLER_TYPES = tuple(CONTROLLERS)  # the laws a scenario can name (movingmass.control.registry)
 # Section 5 example: descent at 0.5 m/s (a typical glider speed) with the mass 0.3 m below the
 # centre of buoyancy, about twice Theorem 5.1's gamma_crit = 0.154 m (docs/model.md).
 DEFAULT_SPEED = 0.5
@@ -85,7 +101,7 @@ class ControllerSpec:
     """Controller of a scenario: type, K (3,) [N/m], D (3,) [N s/m], the buoyancy engine's
     pump_rate schedule: ((t_0, rate_0), (t_1, rate_1), ...) [s, m^3/s], linear between the
     breakpoints, rate_0 before t_0 and the last rate after the last (empty: no pumping), and the
-    "hold" servo's setpoint (3,) [m] and feedforward (3,) [N] (:func:`movingmass.control.hold_mass`)."""
+    "hold" servo's setpoint (3,) [m] and feedforward (3,) [N] (:func:`movingmass.control.laws.hold_mass`)."""
 
     type: str = "potential_shaping"
     K: tuple = (0.0, 0.0, 0.0)
@@ -93,19 +109,23 @@ class ControllerSpec:
     pump_rate: tuple = ()
     setpoint: tuple = (0.0, 0.0, 0.0)
     feedforward: tuple = (0.0, 0.0, 0.0)
+    # Recorded schedules (a replay of real data, docs/model.md "Schedules"): the "hold" servo's
+    # set-point ((t, x, y, z), ...) [s, m] and the engine's volume ((t, dV), ...) [s, m^3], both
+    # linear between rows and held outside them; empty: none. pump_max_rate: the engine's
+    # max_rate [m^3/s], the servo's bound (set by parse_scenario).
+    setpoint_schedule: tuple = ()
+    engine_volume_schedule: tuple = ()
+    pump_max_rate: float = 0.0
 
     def build(self):
-        """The control callable u(t, State) -> (3,) [N]."""
-        if self.type == "none":
-            return zero_control
-        if self.type == "potential_shaping":
-            return potential_shaping(self.K)
-        if self.type == "hold":
-            return hold_mass(self.setpoint, self.feedforward, self.K, self.D)
-        return damped_potential_shaping(self.K, self.D)
+        """The control callable u(t, State) -> (3,) [N] (:func:`movingmass.control.build_controller`)."""
+        return build_controller(self.type, self.K, self.D, self.setpoint, self.feedforward,
+                                self.setpoint_schedule)
 
     def build_pump(self):
         """The pump callable rate(t, State) -> [m^3/s], or None without a schedule."""
+        if self.engine_volume_schedule:
+            return volume_servo(self.engine_volume_schedule, self.pump_max_rate)
         if not self.pump_rate:
             return None
         times, rates = (np.array(col, dtype=float) for col in zip(*self.pump_rate))
@@ -116,9 +136,15 @@ class ControllerSpec:
         return pump
 
     def to_dict(self) -> dict:
-        return {"type": self.type, "K": list(self.K), "D": list(self.D),
-                "pump_rate": [list(bp) for bp in self.pump_rate], "setpoint": list(self.setpoint),
-                "feedforward": list(self.feedforward)}
+        out = {"type": self.type, "K": list(self.K), "D": list(self.D),
+               "pump_rate": [list(bp) for bp in self.pump_rate], "setpoint": list(self.setpoint),
+               "feedforward": list(self.feedforward)}
+        # The schedules only where given: every other scenario's JSON stays as it was.
+        if self.setpoint_schedule:
+            out["setpoint_schedule"] = [list(r) for r in self.setpoint_schedule]
+        if self.engine_volume_schedule:
+            out["engine_volume_schedule"] = [list(r) for r in self.engine_volume_schedule]
+        return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -161,17 +187,19 @@ class Scenario:
 
     def to_dict(self) -> dict:
         """The JSON-ready dictionary (every default filled in)."""
+        vehicle = self.vehicle.to_dict()   # its density_profile is the scenario's environment's
         return {
             "name": self.name,
             "model": self.model,
-            "vehicle": self.vehicle.to_dict(),
+            "vehicle": vehicle,
             "controller": self.controller.to_dict(),
             "initial": {k: np.asarray(v).tolist() for k, v in self.initial._asdict().items()},
             "t_final": self.t_final,
             "dt": self.dt,
             # null when it is dt, so that with_(dt=...) keeps "every step" rather than failing
             "output_interval": None if self.output_step == self.dt else self.output_interval,
-            "environment": {"current": np.asarray(self.current).tolist()},
+            "environment": {"current": np.asarray(self.current).tolist(),
+                            "density_profile": vehicle.pop("density_profile")},
         }
 
     def to_json(self) -> str:
@@ -187,13 +215,16 @@ def _default_dict() -> dict:
     q_tilt = np.array([math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0])
     from movingmass._linalg import quat_mul
     quat = quat_mul(DOWN_QUATERNION, q_tilt)
+    vehicle_dict = vehicle.to_dict()
+    profile = vehicle_dict.pop("density_profile")   # environment.density_profile in a scenario
     return {
         "name": "section5",
         "model": "movingmass",
-        "vehicle": vehicle.to_dict(),
+        "vehicle": vehicle_dict,
         "controller": {"type": "potential_shaping", "K": [DEFAULT_K12, DEFAULT_K12, k3],
                        "D": [0.0, 0.0, 0.0], "pump_rate": [], "setpoint": [0.0, 0.0, 0.0],
-                       "feedforward": [0.0, 0.0, 0.0]},
+                       "feedforward": [0.0, 0.0, 0.0], "setpoint_schedule": [],
+                       "engine_volume_schedule": []},
         "initial": {"position": [0.0, 0.0, 0.0], "quaternion": quat.tolist(),
                     "velocity": [0.0, 0.0, DEFAULT_SPEED], "angular_velocity": [0.02, -0.01, 0.03],
                     "mass_position": [0.01, -0.005, DEFAULT_GAMMA], "mass_velocity": [0.0, 0.005, 0.0],
@@ -201,7 +232,7 @@ def _default_dict() -> dict:
         "t_final": 20.0,
         "dt": 0.001,
         "output_interval": None,
-        "environment": {"current": [0.0, 0.0, 0.0]},
+        "environment": {"current": [0.0, 0.0, 0.0], "density_profile": profile},
     }
 
 
@@ -265,6 +296,23 @@ def _pump_schedule(value, vehicle: VehicleParams) -> tuple:
     return tuple((float(a), float(b)) for a, b in pairs)
 
 
+MAX_SCHEDULE_ROWS = 100_000   # a day at one row a second: a replay, not a typo
+
+
+def _schedule(where: str, value, width: int) -> np.ndarray:
+    """Rows [t, v_1 .. v_width] with times >= 0 and strictly increasing; (n, 1 + width)."""
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be a list of rows [t, {width} value(s)], got {short(value)}")
+    if len(value) > MAX_SCHEDULE_ROWS:
+        raise ValueError(f"{where} must have at most {MAX_SCHEDULE_ROWS} rows, got {len(value)}")
+    rows = _vec(where, value, (len(value), 1 + width))
+    if np.any(rows[:, 0] < 0) or np.any(np.diff(rows[:, 0]) <= 0):
+        k = int(np.argmax(np.diff(rows[:, 0]) <= 0)) + 1 if np.any(np.diff(rows[:, 0]) <= 0) else 0
+        raise ValueError(f"{where}: the times must be >= 0 and strictly increasing (row {k}: "
+                         f"t = {rows[k, 0]!r})")
+    return rows
+
+
 def _check_engine_volume(dv: float, vehicle: VehicleParams) -> None:
     engine = vehicle.buoyancy_engine
     if engine is None:
@@ -324,7 +372,7 @@ def parse_scenario(data: dict) -> Scenario:
     d = _merge(_default_dict(), data, "scenario")
     v = d["vehicle"]
     try:
-        vehicle = VehicleParams(**v)
+        vehicle = VehicleParams(**v, density_profile=d["environment"]["density_profile"])
     except ValueError as exc:
         raise ValueError(f"scenario.{exc}") from None
 
@@ -347,8 +395,31 @@ def parse_scenario(data: dict) -> Scenario:
         raise ValueError(f"scenario.controller.setpoint and feedforward are used by type 'hold' only "
                          f"(must be [0, 0, 0] for {c['type']!r}), got {hold['setpoint'].tolist()} and "
                          f"{hold['feedforward'].tolist()}")
+    setpoints, volumes = (), ()
+    if c["setpoint_schedule"]:
+        where = "scenario.controller.setpoint_schedule"
+        if c["type"] != "hold":
+            raise ValueError(f"{where} is used by type 'hold' only, got type {c['type']!r}")
+        rows = _schedule(where, c["setpoint_schedule"], 3)
+        for k, row in enumerate(rows):
+            _check_mass_position(f"{where}[{k}]", row[1:], vehicle)
+        setpoints = tuple(tuple(float(x) for x in r) for r in rows)
+    if c["engine_volume_schedule"]:
+        where = "scenario.controller.engine_volume_schedule"
+        if vehicle.buoyancy_engine is None:
+            raise ValueError(f"{where} needs a vehicle.buoyancy_engine")
+        if c["pump_rate"]:
+            raise ValueError(f"{where} and scenario.controller.pump_rate both drive the pump: give one")
+        rows = _schedule(where, c["engine_volume_schedule"], 1)
+        lo, hi = vehicle.buoyancy_engine.volume_range
+        if np.any(rows[:, 1] < lo) or np.any(rows[:, 1] > hi):
+            k = int(np.argmax((rows[:, 1] < lo) | (rows[:, 1] > hi)))
+            raise ValueError(f"{where}[{k}]: dV = {rows[k, 1]!r} m^3 is outside the engine's volume_range "
+                             f"[{lo:g}, {hi:g}] m^3")
+        volumes = tuple((float(a), float(b)) for a, b in rows)
     controller = ControllerSpec(c["type"], gains["K"], gains["D"], _pump_schedule(c["pump_rate"], vehicle),
-                                tuple(hold["setpoint"]), tuple(hold["feedforward"]))
+                                tuple(hold["setpoint"]), tuple(hold["feedforward"]), setpoints, volumes,
+                                0.0 if vehicle.buoyancy_engine is None else vehicle.buoyancy_engine.max_rate)
 
     i = d["initial"]
     quat = _vec("scenario.initial.quaternion", i["quaternion"], (4,))

@@ -34,7 +34,7 @@ from movingmass._paths import data_dir, model_names
 from movingmass.mujoco.hydro import PLUGIN_NAME, TEXT_PREFIX, HydroDescription, hull_carrier
 from movingmass.mujoco.layout import ACTUATORS, ENGINE, HULL, MASS, SLIDER_JOINTS
 from movingmass.mujoco.slots import compiling
-from movingmass.control import equilibrium
+from movingmass.control.laws import equilibrium
 from movingmass.params import POINT_MASS_INERTIA, VehicleParams
 
 __all__ = ["MODELS_DIR", "DEFAULT_MODEL", "MODEL_DIR", "MODEL_XML", "SCENE_XML", "model_names", "template_path", "HYDRO_BACKENDS", "EPS_INERTIA", "PLUGIN_NAME",
@@ -544,6 +544,12 @@ def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> Non
             if field.name == "engine":
                 if a != b:
                     raise ValueError(f"model/params mismatch: {where} engine is {a!r}, VehicleParams give {b!r}")
+                continue
+            if field.name == "density_profile" and (a is None or b is None):
+                if (a is None) != (b is None):
+                    raise ValueError(f"model/params mismatch: {where} density_profile is "
+                                     f"{'absent' if a is None else 'given'}, VehicleParams "
+                                     f"{'give none' if b is None else 'give one'}")
                 continue
             scale = {"centre": params.semi_axes.max(), "added_inertia": np.abs(params.theta).max()}.get(field.name)
             _close(f"{where} {field.name}", a, b, scale=scale)
