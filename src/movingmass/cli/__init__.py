@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 
 from movingmass.errors import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, Interrupted,
                                SimulationDiverged)
@@ -39,8 +40,20 @@ COMMAND_MODULES = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``movingmass CMD: error: argument --seed: ...``, exit 2.
+
+    argparse's own error() prints the whole usage block first (4-7 lines); the message alone
+    already names the option, and ``--help`` gives the usage. Subparsers inherit the class.
+    """
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {' '.join(message.split())} "
+                                  f"(see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="movingmass", description="Underwater vehicle with an internal moving mass (Woolsey & Leonard 2002).")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
@@ -85,21 +98,26 @@ def _os_message(exc: OSError) -> str:
 
 
 def main(argv=None) -> int:
-    """Run one subcommand; the one place exceptions become exit statuses (movingmass.errors)."""
-    try:
-        parser = build_parser()
-    except RuntimeError as exc:
-        if not _is_gl_error(exc):
-            raise
-        print(f"movingmass: error: {exc}. {GL_HELP}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    args = parser.parse_args(argv)
-    name = f"movingmass {args.command}"
+    """Run one subcommand; the one place exceptions become exit statuses (movingmass.errors).
+
+    The SIGTERM handler is installed first, before the subcommands' modules (scipy, dm_control,
+    matplotlib, ...) are imported: from here on SIGTERM is exit 130 (docs/reliability.md).
+    Python warnings (numpy's RuntimeWarning on an overflow, ...) are held until the command ends:
+    a refusal or a divergence is one line, ours; a run that succeeds shows them afterwards.
+    """
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    name = "movingmass"
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings(record=True) as caught:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            name = f"movingmass {args.command}"
+            status = int(args.func(args) or 0)
+        for w in caught:   # the run worked: its warnings are worth seeing
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
+        return status
     except KeyboardInterrupt:   # Ctrl-C or SIGTERM (Interrupted): partial files already removed
         print(f"{name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -128,7 +146,6 @@ def main(argv=None) -> int:
             sys.stdout.flush()
         except (BrokenPipeError, ValueError):
             _quiet_stdout()
-
 
 if __name__ == "__main__":
     sys.exit(main())
