@@ -19,7 +19,7 @@ import numpy as np
 
 from movingmass._progress import Progress, meter
 from movingmass.errors import SimulationDiverged
-from movingmass.mujoco import callback
+from movingmass.mujoco import callback, log
 from movingmass.mujoco.layout import VehicleLayout
 from movingmass.mujoco.model import DEFAULT_MODEL, build_model, check_model, hydro_backend, integrator_enum
 from movingmass.mujoco.plugin import default_backend
@@ -94,7 +94,9 @@ def check_warnings(d: mujoco.MjData, where: str = "") -> None:
               for i, w in enumerate(d.warning) if w.number > 0]
     if counts:
         text = ", ".join(f"{name} x{n} (last info {info})" for name, n, info in counts)
-        raise MujocoWarningError(f"MuJoCo warning(s){where} at t = {d.time:.6g} s: {text}")
+        said = log.last()   # MuJoCo's own words (routed here, not to MUJOCO_LOG.TXT)
+        raise MujocoWarningError(f"MuJoCo warning(s){where} at t = {d.time:.6g} s: {text}"
+                                 + (f" ({said})" if said else ""))
 
 
 # ----- trajectories -------------------------------------------------------------------------
@@ -153,6 +155,7 @@ def simulate_mujoco(params: VehicleParams | None, initial: State, t, control: Ca
             model.opt.wind = current
     m = model
     d = mujoco.MjData(m)
+    log.clear()   # the message quotes this run's MuJoCo warning, not an older one
     lay = VehicleLayout(m)
     lay.set_state(d, initial)
     d.time = float(t[0])

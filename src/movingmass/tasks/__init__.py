@@ -16,6 +16,11 @@ from . import glider
 from .glider import GliderPhysics, Sawtooth
 from .vehicle import (CONTROL_TIMESTEP, PHYSICS_TIMESTEP, SUITE, TASKS, TIME_LIMIT, Descent, Physics,
                       Recover, Reorient, actuator_force_limit, make_physics)
+from movingmass.mujoco import log as _mujoco_log
+
+# dm_control installed its own MuJoCo warning handler (absl logging: a line on stderr) when
+# imported above; ours keeps the text for the message instead (movingmass.mujoco.log).
+_mujoco_log.install()
 
 __all__ = ["SUITE", "TASKS", "TIME_LIMIT", "make_physics", "ALL_TASKS", "GLIDER_TASKS", "DOMAINS", "load",
            "Physics", "Descent", "Recover", "Reorient", "GliderPhysics", "Sawtooth", "actuator_force_limit",
