@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
-__all__ = ["Progress", "NO_PROGRESS", "meter", "part_of", "bar"]
+__all__ = ["Progress", "NO_PROGRESS", "meter", "part_of", "bar", "shown", "LogLines"]
 
 
 class Progress(Protocol):
@@ -53,10 +53,63 @@ def part_of(whole: Progress | None) -> Progress:
     return _Part(meter(whole))
 
 
-def bar(desc: str, enabled: bool | None = None, unit: str = "it"):
-    """A tqdm bar on stderr (``enabled=None``: only on a terminal), for the command line."""
+def shown(enabled: bool | None = None) -> bool:
+    """Whether to draw a bar: ``enabled``, or for None only when stderr is a terminal (a bar
+    redrawn into a log file is hundreds of lines of carriage returns)."""
+    import sys
+
+    if enabled is not None:
+        return bool(enabled)
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):   # no stderr, or a closed one
+        return False
+
+
+class LogLines:
+    """A meter for log files: one plain line on stderr per update, ``DESC: 3/9 UNITs (41 s)``.
+
+    For long calls whose updates are few (a validation case, a sweep row): where stderr is not
+    a terminal a tqdm bar would be redrawn as hundreds of carriage-return lines, and nothing at
+    all says whether a 5-minute job is alive.
+    """
+
+    def __init__(self, desc: str, unit: str = "it", file=None):
+        import sys
+        import time
+        self._desc, self._unit, self._file = desc, unit, file or sys.stderr
+        self._clock = time.monotonic
+        self._start, self._total, self._done = self._clock(), None, 0.0
+
+    def reset(self, total=None) -> None:
+        self._start, self._total, self._done = self._clock(), total, 0.0
+
+    def update(self, n=1) -> None:
+        self._done += n
+        of = "" if self._total is None else f"/{self._total:g}"
+        print(f"{self._desc}: {self._done:g}{of} {self._unit}s ({self._clock() - self._start:.0f} s)",
+              file=self._file, flush=True)
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def bar(desc: str, enabled: bool | None = None, unit: str = "it", lines: bool = False, **kwargs):
+    """A tqdm bar on stderr (``enabled=None``: only on a terminal), for the command line.
+
+    lines: where no bar is drawn because stderr is not a terminal (``enabled=None``), print a
+    :class:`LogLines` line per update instead (for calls with few, long updates).
+    """
     import sys
 
     from tqdm import tqdm
-    return tqdm(desc=desc, unit=unit, file=sys.stderr, leave=False,
-                disable=(not sys.stderr.isatty()) if enabled is None else not enabled)
+    if lines and enabled is None and not shown(None):
+        return LogLines(desc, unit)
+    kwargs.setdefault("leave", False)
+    return tqdm(desc=desc, unit=unit, file=sys.stderr, disable=not shown(enabled), **kwargs)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 from movingmass._progress import bar
 from movingmass.analysis.validation import BOUNDS, QUANTITIES, RATIO_BOUNDS, validate
@@ -11,14 +12,14 @@ from movingmass.analysis.validation import BOUNDS, QUANTITIES, RATIO_BOUNDS, val
 def register(sub) -> None:
     p = sub.add_parser(
         "validate", help="cross-validate the MuJoCo model against the reference integrator",
-        description="Run the cross-validation cases (20 s each, RK4 at dt = 1 ms, callback "
-                    "hydrodynamics) against DOP853 on equations (2); print the maximum error per "
+        description="Run the cross-validation cases (20 s each, RK4 at dt = 1 ms, the native plugin's "
+                    "hydrodynamics if it loads) against DOP853 on equations (2); print the maximum error per "
                     f"quantity. Exit status 1 if a bound is exceeded ({BOUNDS}; RK4's error ratio "
                     f"for dt/2 within {RATIO_BOUNDS}).")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
-    p.add_argument("--hydro", choices=("callback", "plugin", "auto"), default="callback",
-                   help="hydrodynamics backend of the MuJoCo model (default: the Python callback; "
-                        "plugin: the native plugin; auto: the plugin if it loads)")
+    p.add_argument("--hydro", choices=("callback", "plugin", "auto"), default="auto",
+                   help="hydrodynamics backend of the MuJoCo model (default auto: the native plugin if "
+                        "it loads, else the Python callback; callback: the Python callback, slower)")
     p.set_defaults(func=run)
 
 
@@ -42,7 +43,9 @@ def _table(report: dict) -> str:
 
 
 def run(args) -> int:
-    with bar("validate", enabled=False if args.json else None, unit="run") as meter_:
+    # On a terminal a bar; in a log (stderr redirected) a line per case: a run takes minutes.
+    with bar("movingmass validate", enabled=None if not args.json or not sys.stderr.isatty() else False,
+             unit="run", lines=True) as meter_:
         report = validate(progress=meter_, hydro=args.hydro)
     print(json.dumps(report, indent=2) if args.json else _table(report))
     return 0 if report["passed"] else 1

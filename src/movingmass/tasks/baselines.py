@@ -228,7 +228,7 @@ def _control_timestep(task: str) -> float:
 
 
 def main(argv=None) -> int:
-    from tqdm import tqdm
+    from movingmass._progress import bar
 
     from . import ALL_TASKS, GLIDER_TASKS
     parser = argparse.ArgumentParser(prog="python -m movingmass.tasks.baselines",
@@ -245,7 +245,9 @@ def main(argv=None) -> int:
     seeds = range(args.seeds)
     results = {}
     policies = {t: GLIDER_POLICIES if t in GLIDER_TASKS else POLICIES for t in args.tasks}
-    with tqdm(total=sum(map(len, policies.values())) * args.seeds, desc="episodes", file=sys.stderr) as bar:
+    # a bar on a terminal only (redirected into a log, it would be a line per redraw)
+    with bar("episodes", None, unit="episode", total=sum(map(len, policies.values())) * args.seeds,
+             leave=True) as meter_:
         for task in args.tasks:
             for policy in policies[task]:
                 returns, lengths = [], []
@@ -253,7 +255,7 @@ def main(argv=None) -> int:
                     r, n = evaluate(task, policy, [seed], args.time_limit, args.hydro)
                     returns.append(r[0])
                     lengths.append(n[0])
-                    bar.update()
+                    meter_.update()
                 r, n = np.array(returns), np.array(lengths)
                 # a reward per step is at most 1: no return exceeds the episode's step count
                 steps = _episode_steps(task, args.time_limit)

@@ -37,13 +37,15 @@ import mujoco
 import numpy as np
 
 from movingmass._atomic import atomic_path, check_writable, signals_deferred
+from movingmass._progress import bar as progress_bar
 from movingmass._paths import data_dir
 from movingmass.scenario import MAX_STEPS, Scenario, load_scenario
 from movingmass.mujoco.layout import VehicleLayout
 from movingmass.state import tilt_deg
 
 __all__ = ["RenderError", "RenderSettings", "scenario_states", "frames", "posed_frames", "render_video", "write_video",
-           "write_still", "render_defaults", "DEFAULT_SCENARIOS", "SCENARIO_DIR", "parse_size"]
+           "write_still", "render_defaults", "DEFAULT_SCENARIOS", "SCENARIO_DIR", "parse_size",
+           "camera_names", "check_camera"]
 
 SCENARIO_DIR = data_dir("scenarios")
 # The README's default videos: stable descent (Theorem 5.1 holds) and unstable (gamma < bound).
@@ -72,6 +74,19 @@ class RenderSettings:
             raise ValueError(f"size must be even in both directions for H.264, got {width}x{height}")
         self.seconds, self.width, self.height, self.fps, self.camera = (
             seconds, int(width), int(height), int(fps), camera)
+
+
+def camera_names(model: mujoco.MjModel) -> list[str]:
+    """The names of the model's cameras, in id order."""
+    return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+
+
+def check_camera(model: mujoco.MjModel, camera: str, what: str = "camera") -> None:
+    """ValueError naming ``what`` unless ``camera`` is a camera of ``model`` (checked before
+    any physics: MuJoCo's own refusal comes only at the first frame, after the run)."""
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, str(camera)) < 0:
+        raise ValueError(f"{what} {camera!r} is not a camera of the scene; its cameras: "
+                         f"{', '.join(camera_names(model))}")
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -208,6 +223,7 @@ def posed_frames(model: mujoco.MjModel, settings: RenderSettings, states, times:
     State) -> the overlay's text lines; trail_points: how many of the latest positions the
     traced path keeps. Camera: settings.camera.
     """
+    check_camera(model, settings.camera)
     data = mujoco.MjData(model)
     layout = VehicleLayout(model)
     renderer = _renderer(model, settings)
@@ -254,19 +270,28 @@ def _video_writer(path, shape, fps: int, **kwargs):
 
 
 def _side_by_side(*frame_iters) -> Iterator[np.ndarray]:
-    for group in zip(*frame_iters):
-        yield np.concatenate(group, axis=1)
+    """The frames of the streams side by side, as long as the shortest; every stream is closed
+    here when this one ends (zip leaves the others suspended: they would be finalized at the
+    interpreter's exit, when their ``finally`` can no longer restore signal handlers)."""
+    try:
+        for group in zip(*frame_iters):
+            yield np.concatenate(group, axis=1)
+    finally:
+        for it in frame_iters:
+            close = getattr(it, "close", None)
+            if close is not None:
+                close()
 
 
 def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSettings | None = None,
                  compare: Scenario | str | os.PathLike | None = None, hydro: str | None = None,
-                 show_progress: bool = True, crf: int = 28) -> Path:
+                 show_progress: bool | None = None, crf: int = 28) -> Path:
     """Render ``scenario`` (a Scenario or a JSON path) to ``out`` (.mp4 or .gif); returns the path.
 
     compare: a second scenario drawn to the right of the first (each at settings' size, so the
     video is twice as wide; both labelled with their names). crf: H.264 quality (lower: better).
+    show_progress: tqdm bars on stderr (None: only when stderr is a terminal).
     """
-    from tqdm import tqdm
     settings = settings or RenderSettings()
     out = Path(out)
     if out.suffix.lower() not in (".mp4", ".gif"):
@@ -276,7 +301,7 @@ def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSe
     n_frames = min(len(_frame_times(s, settings)) for s in runs)
     check_writable(out)   # before the physics, not after it
     _ffmpeg()
-    bars = [tqdm(desc=f"physics {s.name}", unit="step", disable=not show_progress) for s in runs]
+    bars = [progress_bar(f"physics {s.name}", show_progress, unit="step", leave=True) for s in runs]
     label = (lambda s: s.name) if compare is not None else (lambda s: None)
     streams = [frames(s, settings, hydro, label(s), bar) for s, bar in zip(runs, bars)]
     width = settings.width * len(runs)
@@ -289,14 +314,14 @@ def render_video(scenario: Scenario | str | os.PathLike, out, settings: RenderSe
                        show_progress, crf, on_first=first_frame)
 
 
-def write_video(out, frame_iter, shape, fps: int, n_frames: int | None = None, show_progress: bool = True,
-                crf: int = 28, on_first=None) -> Path:
+def write_video(out, frame_iter, shape, fps: int, n_frames: int | None = None,
+                show_progress: bool | None = None, crf: int = 28, on_first=None) -> Path:
     """Write frames (height, width, 3) uint8 to ``out`` (.mp4 or .gif) atomically; returns the path.
 
-    shape: (height, width); n_frames: for the progress bar; on_first: called once the first
-    frame exists (e.g. to close the physics' bars).
+    shape: (height, width); n_frames: for the progress bar (show_progress: None, only when
+    stderr is a terminal); on_first: called once the first frame exists (e.g. to close the
+    physics' bars).
     """
-    from tqdm import tqdm
     out = Path(out)
     if out.suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"output must end in .mp4 or .gif, got {str(out)!r}")
@@ -306,8 +331,8 @@ def write_video(out, frame_iter, shape, fps: int, n_frames: int | None = None, s
     with atomic_path(out) as tmp:
         with _video_writer(tmp, shape, fps, **kwargs) as writer:
             first = True
-            for frame in tqdm(frame_iter, total=n_frames, desc="frames", unit="frame",
-                              disable=not show_progress):
+            for frame in progress_bar("frames", show_progress, unit="frame", iterable=frame_iter, total=n_frames,
+                                      leave=True):
                 if first and on_first is not None:
                     on_first()
                 first = False
@@ -335,7 +360,7 @@ def write_still(scenario: Scenario | str | os.PathLike, out, time: float,
 
 
 def render_defaults(out_dir="renders", seconds: float = 12.0, size=(640, 360), fps: int = 25,
-                    hydro: str | None = None, show_progress: bool = True) -> list[Path]:
+                    hydro: str | None = None, show_progress: bool | None = None) -> list[Path]:
     """The README's default videos: renders/<name>.mp4 for each of DEFAULT_SCENARIOS.
 
     Each scenario is renders/scenarios/<name>.json. About 1 minute in total on 2 cores with the
