@@ -23,7 +23,8 @@ __all__ = ["ENV_IDS", "VehicleEnv", "VehicleVectorEnv", "randomized_params", "st
 #: Gymnasium id -> dm_control task name: the one place where tasks are registered. Tasks with
 #: the batched observation, reward and termination of tasks/vehicle.py (``tasks.TASKS``) also
 #: get VehicleVectorEnv as their vector entry point; the others (sawtooth) vectorize through
-#: gymnasium's SyncVectorEnv.
+#: gymnasium's SyncVectorEnv (``_vector.sync_vector_env``, which checks num_envs first; gymnasium's
+#: wrappers= argument then needs vectorization_mode="sync").
 ENV_IDS = {
     "movingmass/Descent-v0": "descent",
     "movingmass/Recover-v0": "recover",
@@ -39,7 +40,8 @@ def register_all() -> None:
     for env_id, task in ENV_IDS.items():
         if env_id in gymnasium.registry:
             continue
-        vector = "movingmass.envs._vector:VehicleVectorEnv" if task in tasks.TASKS else None
+        vector = ("movingmass.envs._vector:VehicleVectorEnv" if task in tasks.TASKS
+                  else "movingmass.envs._vector:sync_vector_env")
         gymnasium.register(id=env_id, entry_point="movingmass.envs._single:VehicleEnv",
                            vector_entry_point=vector, kwargs={"task": task})
 

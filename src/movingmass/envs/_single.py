@@ -78,7 +78,9 @@ class VehicleEnv(gym.Env):
     camera of the scene: "follow", "overview", "chase"), ``task_options`` (the task's own:
     max_tilt, min_tilt, min_angle, max_angle, speed, gamma).
 
-    Raises ValueError for an unknown task or render_mode, a bad seed or action.
+    Raises ValueError for an unknown task or render_mode, a bad seed or action (the wrong shape,
+    not finite, or not real: complex, boolean, object or string arrays);
+    gymnasium.error.ClosedEnvironmentError for reset() or step() after close().
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
@@ -98,6 +100,7 @@ class VehicleEnv(gym.Env):
         self.observation_space = observation_space(self._env.task, self._env.physics)
         self.action_space = action_space(self._env.task, self._env.physics)
         self._needs_reset = True
+        self._closed = False
 
     @property
     def dm_env(self):
@@ -106,6 +109,8 @@ class VehicleEnv(gym.Env):
 
     def reset(self, *, seed=None, options=None):
         """Start an episode: (observation (n,), info {}). ``options`` are not used."""
+        if self._closed:
+            raise gym.error.ClosedEnvironmentError("reset() of a closed env: create a new one")
         seed = check_seed(seed)
         super().reset(seed=seed)
         if seed is not None:
@@ -116,7 +121,9 @@ class VehicleEnv(gym.Env):
 
     def step(self, action):
         """(observation (n,), reward in [0, 1], terminated, truncated, info {})."""
-        if self._needs_reset:
+        if self._needs_reset:   # also set by close(): the hot path tests one flag
+            if self._closed:
+                raise gym.error.ClosedEnvironmentError("step() of a closed env: create a new one")
             raise gym.error.ResetNeeded("call reset() before step() (and after an episode ended)")
         ts = self._env.step(check_action(action, self.action_space.shape))
         terminated = self._env.task.get_termination(self._env.physics) is not None
@@ -134,14 +141,24 @@ class VehicleEnv(gym.Env):
         return self._env.physics.render(height=height, width=width, camera_id=self._camera)
 
     def close(self):
-        """Free the rendering context (the env can still step)."""
-        if self.render_mode is not None:
+        """Free the rendering context; the env then refuses reset() and step() (idempotent)."""
+        if self.render_mode is not None and not self._closed:
             self._env.physics.free()
+        self._closed = self._needs_reset = True
+
+
+# dtype kinds an action may have: floats and integers. Not complex (casting drops the imaginary
+# part without a word), boolean, object, string or anything else numpy might cast.
+_REAL_KINDS = frozenset("fiu")
 
 
 def check_action(action, shape) -> np.ndarray:
-    """action as a float64 array of ``shape``; ValueError when the shape is wrong or it is not finite."""
-    a = np.asarray(action, dtype=np.float64)
+    """action as a float64 array of ``shape``; ValueError when the shape is wrong, it is not
+    finite, or not real (complex, boolean, object, string dtypes)."""
+    a = np.asarray(action)
+    if a.dtype.kind not in _REAL_KINDS:
+        raise ValueError(f"action must be real numbers (float or integer), got dtype {a.dtype}")
+    a = a.astype(np.float64, copy=False)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if not np.all(np.isfinite(a)):

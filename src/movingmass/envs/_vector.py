@@ -17,7 +17,8 @@ import os
 import mujoco
 import numpy as np
 from gymnasium import logger, spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.error import ClosedEnvironmentError
+from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 from gymnasium.vector.utils import batch_space
 from mujoco import rollout
 
@@ -28,9 +29,69 @@ from movingmass.params import VehicleParams
 
 from ._single import RENDER_FPS, action_space, check_action, check_seed, observation_space
 
-__all__ = ["VehicleVectorEnv", "randomized_params", "state_slices"]
+__all__ = ["VehicleVectorEnv", "randomized_params", "state_slices", "check_num_envs", "sync_vector_env",
+           "available_memory", "BYTES_PER_MODEL", "BYTES_PER_ENV"]
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+
+# Memory of a vector env, measured as the growth of the resident set when a second env is built
+# (recover task, threads=1; /tmp-free script in docs/tasks.md): each distinct vehicle costs its
+# own MuJoCo model, MjData and dm_control Physics, 5.6-5.8 MB (40 randomized vehicles: 236 MB);
+# each further env sharing a vehicle costs its Task, RandomState and state rows, 5.3 KB (1000
+# envs: 16.5 MB, 7.7 s to reset). Rounded up: the estimate errs on the side of refusing.
+BYTES_PER_MODEL = 6_000_000
+BYTES_PER_ENV = 6_000
+
+
+def available_memory() -> int | None:
+    """Bytes this machine can still give without swapping (Linux MemAvailable; else the free
+    physical pages), or None where neither is known."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_num_envs(num_envs, models: int = 1, bytes_per_env: int = BYTES_PER_ENV,
+                   bytes_per_model: int = BYTES_PER_MODEL) -> int:
+    """num_envs as an int; ValueError unless it is a positive integer whose estimated memory
+    (``models`` x bytes_per_model + num_envs x bytes_per_env) fits the available memory."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    need = int(models) * bytes_per_model + int(num_envs) * bytes_per_env
+    free = available_memory()
+    if free is not None and need > free:
+        raise ValueError(f"num_envs={int(num_envs)} would need about {need / 1e6:.0f} MB ({models} vehicle "
+                         f"model(s) x {bytes_per_model / 1e6:g} MB + {int(num_envs)} envs x "
+                         f"{bytes_per_env / 1e3:g} KB), more than the {free / 1e6:.0f} MB available")
+    return int(num_envs)
+
+
+class _SyncVectorEnv(SyncVectorEnv):
+    """SyncVectorEnv whose ``reset(seed=s)`` seeds env i with (s + i) mod 2**32, as
+    VehicleVectorEnv does (plain s + i refused s = 2**32 - 1, which the single env takes)."""
+
+    def reset(self, *, seed=None, options=None):
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            first = check_seed(seed)
+            seed = [(first + i) % 2 ** 32 for i in range(self.num_envs)]
+        return super().reset(seed=seed, options=options)
+
+
+def sync_vector_env(num_envs: int = 1, **kwargs):
+    """gymnasium.make_vec's vector entry point of the tasks without batched rewards (sawtooth):
+    a SyncVectorEnv of num_envs VehicleEnv (each its own model: BYTES_PER_MODEL), after the
+    checks of :func:`check_num_envs` (gymnasium's own raised an IndexError for 0)."""
+    from ._single import VehicleEnv
+    n = check_num_envs(num_envs, models=num_envs if isinstance(num_envs, (int, np.integer)) else 1)
+    return _SyncVectorEnv([lambda: VehicleEnv(**kwargs) for _ in range(n)])
 
 
 def state_slices(m: mujoco.MjModel) -> tuple[slice, slice]:
@@ -66,7 +127,10 @@ class VehicleVectorEnv(VectorEnv):
     :class:`VehicleEnv`; observations (num_envs, n) float64, actions (num_envs, 3) float64.
     Autoreset: Gymnasium's default NEXT_STEP (the step after an episode ended resets that env,
     ignoring its action, and returns reward 0, terminated = truncated = False).
-    ``reset(seed=s)`` seeds env i with s + i (a list gives one seed per env), as SyncVectorEnv does.
+    ``reset(seed=s)`` seeds env i with (s + i) mod 2**32 (a list gives one seed per env): s + i as
+    SyncVectorEnv does, wrapped so that every seed the single env takes, [0, 2**32), is taken.
+    num_envs: at most what the available memory holds (:func:`check_num_envs`: 6 MB per distinct
+    vehicle, 6 KB per env).
 
     params: None (the default vehicle), a VehicleParams for all, or a sequence of num_envs of them
       (one model per distinct object: pass the same object to share a model); see
@@ -79,8 +143,10 @@ class VehicleVectorEnv(VectorEnv):
     does the task's before_step, so a control step is a function of the FULLPHYSICS state and the
     action in both; the rows are bit-identical to VehicleEnv stepped one by one.
 
-    Raises ValueError for a bad task, num_envs, params, threads, seed or action; RuntimeError
-    when the native plugin is unavailable (a Python callback cannot run on rollout's threads).
+    Raises ValueError for a bad task, num_envs (not a positive integer, or more than the memory
+    holds: the message gives the estimate), params, threads, seed or action; RuntimeError when the
+    native plugin is unavailable (a Python callback cannot run on rollout's threads);
+    gymnasium.error.ClosedEnvironmentError for reset() or step() after close().
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -91,8 +157,11 @@ class VehicleVectorEnv(VectorEnv):
         if task not in tasks.TASKS:
             raise ValueError(f"unknown task {task!r} for VehicleVectorEnv; known: {list(tasks.TASKS)} (the tasks "
                              f"with batched rewards; use gymnasium.vector.SyncVectorEnv of VehicleEnv for others)")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        distinct = 1 if params is None or isinstance(params, VehicleParams) else None
+        if distinct is None:
+            params = list(params)
+            distinct = len({id(p) for p in params})
+        num_envs = check_num_envs(num_envs, distinct)   # before a list of num_envs is built
         threads = (os.cpu_count() or 1) if threads is None else threads
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
             raise ValueError(f"threads must be a non-negative integer, got {threads!r}")
@@ -174,6 +243,8 @@ class VehicleVectorEnv(VectorEnv):
     # ----- the Gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
         """(observations (num_envs, n), infos {}); options may hold "reset_mask" (num_envs,) bool."""
+        if self.closed:
+            raise ClosedEnvironmentError("reset() of a closed env: create a new one")
         seeds = self._seeds(seed)
         if isinstance(seed, (int, np.integer)):
             super().reset(seed=int(seed))
@@ -190,6 +261,8 @@ class VehicleVectorEnv(VectorEnv):
 
     def step(self, actions):
         """(observations (N, n), rewards (N,), terminations (N,), truncations (N,), infos {})."""
+        if self.closed:
+            raise ClosedEnvironmentError("step() of a closed env: create a new one")
         actions = check_action(actions, (self.num_envs, 3))
         resets = np.flatnonzero(self._autoreset)
         # The task clips to its bound (Task.before_step); rows are held over the n_sub steps.
@@ -239,7 +312,8 @@ class VehicleVectorEnv(VectorEnv):
         if seed is None:
             return [None] * self.num_envs
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [check_seed(int(seed) + i) for i in range(self.num_envs)]
+            first = check_seed(seed)   # the user's seed is checked (and quoted) as given
+            return [(first + i) % 2 ** 32 for i in range(self.num_envs)]
         seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise ValueError(f"seed must be None, an int or a list of num_envs={self.num_envs} seeds, "
