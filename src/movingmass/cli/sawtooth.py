@@ -55,13 +55,19 @@ def _check(args):
     if args.seconds > MAX_SECONDS:
         raise ValueError(f"--seconds must be at most {MAX_SECONDS:g} (a mission is recorded in memory at "
                          f"every control step), got {args.seconds:g}")
+    from movingmass.tasks.glider import CONTROL_TIMESTEP
+    steps = args.seconds / CONTROL_TIMESTEP   # dm_control would round the mission up to whole steps
+    if steps < 1 - 1e-9 or abs(steps - round(steps)) > 1e-9 * steps:
+        raise ValueError(f"--seconds must be a whole number of the task's control steps ({CONTROL_TIMESTEP} s), "
+                         f"got {args.seconds:g}")
+    if not 0 <= args.seed < 2 ** 32:   # the task's RandomState takes [0, 2**32)
+        raise ValueError(f"--seed must be an integer in [0, 2**32), got {args.seed}")
     if args.plot.suffix.lower() != ".png":
         raise ValueError(f"--plot must end in .png, got {str(args.plot)!r}")
     if not args.no_video and args.out.suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"--out must end in .mp4 or .gif, got {str(args.out)!r}")
     width, height = parse_size(args.size)
     settings = RenderSettings(None, width, height, args.fps, args.camera)
-    from movingmass.tasks.glider import CONTROL_TIMESTEP
     if not args.no_video and args.speedup / settings.fps < CONTROL_TIMESTEP - 1e-12:
         raise ValueError(f"--speedup {args.speedup:g} at {settings.fps} fps is slower than the task's control "
                          f"step ({CONTROL_TIMESTEP} s a frame at least: --speedup >= {CONTROL_TIMESTEP * settings.fps:g})")
@@ -92,6 +98,9 @@ def run(args) -> int:
     settings = _check(args)
     env = tasks.load("sawtooth", task_kwargs={"random": args.seed, "time_limit": args.seconds, "hydro": args.hydro})
     task = env.task
+    if not args.no_video:   # the video's scene has the task's cameras: check before the flight
+        from movingmass.viz.render import check_camera
+        check_camera(env.physics.model.ptr, args.camera, "--camera")
     with bar("flying the sawtooth", enabled=not args.json and sys.stderr.isatty(), unit="step") as progress:
         t, states, actions, rewards, observations = baselines.record_episode(
             env, baselines.make_policy("lqr", env), progress)
