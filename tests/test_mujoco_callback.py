@@ -44,7 +44,7 @@ def test_plain_model_is_untouched_by_the_installed_callback():
     m2, d2 = _plain()
     with callback.installed():
         # Interleave a hydro model so the callback is really active in the same process.
-        mv = mjcf.build_model()
+        mv = mjcf.build_model(hydro="callback")
         dv = mujoco.MjData(mv)
         mujoco.mj_resetDataKeyframe(mv, dv, 0)
         for _ in range(300):
@@ -75,7 +75,7 @@ def test_previous_callback_keeps_working_and_is_restored():
 
     # Compile first: MuJoCo's Python bindings cannot compile while a Python callback is set.
     m, d = _plain()
-    mv = mjcf.build_model()
+    mv = mjcf.build_model(hydro="callback")
     dv = mujoco.MjData(mv)
     mujoco.set_mjcb_passive(other)
     try:
@@ -97,7 +97,7 @@ def test_previous_callback_keeps_working_and_is_restored():
 
 def test_models_compile_through_mjcf_while_installed():
     with callback.installed():
-        m = mjcf.build_model()          # compile_spec suspends our callback
+        m = mjcf.build_model(hydro="callback")          # compile_spec suspends our callback
         assert callback.is_installed()
         with pytest.raises(ValueError, match="Python exception raised"):
             mujoco.MjModel.from_xml_string(PENDULUM)   # the bindings' limitation, documented
@@ -135,14 +135,14 @@ def test_replaced_callback_is_left_in_place_with_a_warning():
 
 
 def test_malformed_hydro_text_is_a_clear_error():
-    spec = mjcf.build_spec()
+    spec = mjcf.build_spec(hydro="callback")
     spec.text("movingmass_hydro:hull").data = "density=1025;added_inertia=1 2 3"
     m = spec.compile()
     d = mujoco.MjData(m)
     with callback.installed():
         with pytest.raises(ValueError, match="added_inertia must have"):
             mujoco.mj_forward(m, d)
-    spec = mjcf.build_spec()
+    spec = mjcf.build_spec(hydro="callback")
     spec.text("movingmass_hydro:hull").name = "movingmass_hydro:nobody"
     m = spec.compile()
     with callback.installed():
@@ -189,7 +189,7 @@ def test_threads_stepping_their_own_data_get_the_sequential_numbers():
     import sys
     import threading
 
-    m = mjcf.build_model()
+    m = mjcf.build_model(hydro="callback")
     starts = []
     for k in range(3):
         d = mujoco.MjData(m)

@@ -51,7 +51,7 @@ def test_qacc_matches_equations_2_for_random_vehicles(params, seed):
     rng = np.random.default_rng(seed)
     s = _random_state(params, rng)
     u = rng.normal(size=3) * params.moving_mass * params.gravity
-    m = mjcf.build_model(params, slider_limits=False)
+    m = mjcf.build_model(params, "callback", slider_limits=False)
     d = _forward(m, s, u)
     want = reference_qacc(params, s, u)
     # Both sides are a few dozen flops and one 9x9 solve: the solve's relative error is at most
@@ -70,7 +70,7 @@ def test_augmented_mass_matrix_is_rigid_plus_jt_theta_j():
     params = VehicleParams(hull_centre=(0.01, -0.02, 0.05), hull_cg=(0.003, 0.0, -0.01))
     rng = np.random.default_rng(3)
     s = _random_state(params, rng)
-    m_hydro = mjcf.build_model(params, slider_limits=False)
+    m_hydro = mjcf.build_model(params, "callback", slider_limits=False)
     hydro = _forward(m_hydro, s, np.zeros(3))
     m_plain = mjcf.build_model(params, hydro="none", slider_limits=False)
     plain = mujoco.MjData(m_plain)
@@ -95,7 +95,7 @@ def test_passive_stage_is_idempotent():
     # differences do this): the callback must rebuild M before adding A, so repeated calls give
     # the very same numbers, not M + 2A.
     sc = default_scenario()
-    m = mjcf.build_model(sc.vehicle)
+    m = mjcf.build_model(sc.vehicle, "callback")
     d = _forward(m, sc.initial, np.array([1.0, -2.0, 3.0]))
     qacc, M = d.qacc.copy(), d.M.copy()
     with callback.installed():
@@ -145,7 +145,7 @@ def _fd_jacobian(step, m, qpos, qvel, u, eps):
 def transition():
     sc = default_scenario()
     params = sc.vehicle.with_(hull_centre=(0.004, -0.003, -0.05), hull_cg=(0.002, 0.001, 0.01))
-    m = mjcf.build_model(params, integrator="Euler")
+    m = mjcf.build_model(params, "callback", integrator="Euler")
     d = mujoco.MjData(m)
     VehicleLayout(m).set_state(d, sc.initial)
     u = -np.asarray(sc.controller.K) * sc.initial.mass_position + np.array([1.0, -2.0, 3.0])
@@ -234,7 +234,7 @@ def test_velocity_terms_equal_mujocos_ellipsoid_fluid_model():
         df = mujoco.MjData(m_fluid)
         VehicleLayout(m_fluid).set_state(df, s)
         mujoco.mj_forward(m_fluid, df)           # callback NOT installed: MuJoCo's fluid only
-        m_ours = mjcf.build_model(p, slider_limits=False)
+        m_ours = mjcf.build_model(p, "callback", slider_limits=False)
         d = _forward(m_ours, s, np.zeros(3))
         R = d.xmat[1].reshape(3, 3)
         F = rho * p.volume * p.gravity * np.array([0.0, 0.0, 1.0])

@@ -47,7 +47,7 @@ def test_slider_limit_stops_the_mass_inside_the_hull():
 
 def test_hull_lands_on_the_seabed_without_nan():
     p = VehicleParams()
-    m = mjcf.build_model(p, scene=True)
+    m = mjcf.build_model(p, "callback", scene=True)
     d = mujoco.MjData(m)
     seabed = m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "seabed"), 2]
     # Lying horizontally (body 3-axis along world x), 10 cm above the seabed, sinking at 0.5 m/s.

@@ -68,7 +68,7 @@ def test_bad_builder_arguments():
 def test_builder_follows_any_parameters():
     p = VehicleParams(semi_axes=(0.2, 0.12, 0.6), moving_mass=4.0, hull_cg=(0.01, 0.0, -0.02),
                       hull_centre=(0.0, 0.005, 0.03), gravity=9.7)
-    m = mjcf.build_model(p, ctrl_limit=50.0)
+    m = mjcf.build_model(p, "callback", ctrl_limit=50.0)
     mjcf.check_model(m, p)
     np.testing.assert_allclose(m.actuator_ctrlrange, [[-50.0, 50.0]] * 3)
     assert m.actuator_ctrllimited.all()
@@ -86,7 +86,7 @@ def test_slider_box_lies_inside_the_hull():
 
 
 def test_scene_has_lights_fog_cameras_and_a_translucent_hull():
-    m = mjcf.build_model(scene=True)
+    m = mjcf.build_model(hydro="callback", scene=True)
     names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)}
     assert {"chase", "overview", "follow"} <= names
     tracking = [i for i in range(m.ncam) if m.cam_mode[i] != mujoco.mjtCamLight.mjCAMLIGHT_FIXED]
@@ -102,7 +102,7 @@ def test_home_keyframe_is_steady_descent():
     # The home keyframe (equilibrium (9) of the default example, ctrl = -mbar g e3) stays put:
     # 2 s of RK4 keep the body 3-axis down and the mass at gamma to round-off.
     p = VehicleParams()
-    m = mjcf.build_model(p)
+    m = mjcf.build_model(p, "callback")
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
     s0 = VehicleLayout(m).get_state(d)

@@ -13,7 +13,9 @@
     <headlight diffuse="0.5 0.55 0.6" ambient="0.25 0.3 0.35" specular="0.1 0.1 0.1"/>
     <rgba haze="0.05 0.25 0.35 1" fog="0.05 0.25 0.35 1"/>
     <map fogstart="1.5" fogend="12" znear="0.02" zfar="100"/>
-    <global azimuth="140" elevation="-15" offwidth="1280" offheight="720"/>
+    <!-- The viewer opens on camera 1, "follow" (tracking the hull; camera 0 is "overview"):
+         the free camera stays where the hull started, which sinks out of view. -->
+    <global azimuth="140" elevation="-15" offwidth="1280" offheight="720" cameraid="1"/>
     <quality shadowsize="4096"/>
   </visual>
 

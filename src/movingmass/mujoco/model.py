@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -96,6 +97,22 @@ def _principal(inertia: np.ndarray):
 def _check_backend(hydro: str) -> None:
     if hydro not in HYDRO_BACKENDS:
         raise ValueError(f"hydro must be one of {HYDRO_BACKENDS}, got {hydro!r}")
+
+
+def default_hydro(hydro: str | None) -> str:
+    """``hydro``, or for None the backend a model must carry to have its physics under plain
+    ``mj_step``: the plugin when it is loaded. Without it the callback it is, and a
+    RuntimeWarning says that the callback acts only while installed."""
+    if hydro is not None:
+        return hydro
+    if plugin_available():
+        return "plugin"
+    from movingmass.mujoco import plugin
+    warnings.warn(f"the native plugin is not loaded ({plugin.REASON}): this model carries the Python "
+                  f"callback's hydrodynamics, which act only inside `with movingmass.mujoco.callback."
+                  f"installed():` -- a plain mj_step outside it simulates the hull without water",
+                  RuntimeWarning, stacklevel=3)
+    return "callback"
 
 
 def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slider_limits: bool,
@@ -232,14 +249,18 @@ def _patch(spec, params, hydro, slider_limits, ctrl_limit, timestep, integrator,
     _patch_vehicle(spec, params, hydro, slider_limits, ctrl_limit)
 
 
-def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, scene: bool = False,
+def build_spec(params: VehicleParams | None = None, hydro: str | None = None, *, scene: bool = False,
                slider_limits: bool = True, ctrl_limit: float | None = None,
                timestep: float | None = None, integrator: str | None = None,
                model: str = DEFAULT_MODEL, current=None) -> mujoco.MjSpec:
     """MjSpec of vehicle ``model`` (a folder of models/; or of its scene, ``scene=True``) with
     the numbers of ``params``.
 
-    hydro: one of HYDRO_BACKENDS. slider_limits: keep the slides' ranges (inside the hull).
+    hydro: one of HYDRO_BACKENDS, or None (the default): "plugin" when the native plugin is
+    loaded, so that plain ``mj_step`` has the water; else "callback" with a RuntimeWarning. The
+    "callback" backend's forces act only while ``movingmass.mujoco.callback.installed()`` is
+    active (simulate_mujoco, the tasks and the viewer install it; a bare mj_step does not).
+    slider_limits: keep the slides' ranges (inside the hull).
     ctrl_limit: |u_i| bound [N] (None: unlimited). timestep [s], integrator ("RK4", "Euler",
     "implicit", "implicitfast"): override the template's RK4 at 1 ms. current: (3,) uniform
     current [m/s], world frame, as opt.wind (None: still water).
@@ -247,6 +268,7 @@ def build_spec(params: VehicleParams | None = None, hydro: str = "callback", *, 
     params = VehicleParams() if params is None else params
     if not isinstance(params, VehicleParams):
         raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+    hydro = default_hydro(hydro)
     _check_backend(hydro)
     if hydro == "plugin":
         _ensure_plugin()  # the library must be registered before the spec activates it
@@ -360,9 +382,14 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
         return spec.compile()
 
 
-def build_model(params: VehicleParams | None = None, hydro: str = "callback", **kwargs) -> mujoco.MjModel:
-    """Compiled MjModel of :func:`build_spec` (same arguments), checked with :func:`check_model`."""
+def build_model(params: VehicleParams | None = None, hydro: str | None = None, **kwargs) -> mujoco.MjModel:
+    """Compiled MjModel of :func:`build_spec` (same arguments), checked with :func:`check_model`.
+
+    The default backend (hydro=None) is the plugin when it is loaded: the model then has its
+    physics under a plain ``mj_step``; see :func:`build_spec` for the callback's caveat.
+    """
     params = VehicleParams() if params is None else params
+    hydro = default_hydro(hydro)
     spec = build_spec(params, hydro, **kwargs)
     model = compile_spec(spec)
     if hydro == "mujoco_fluid":
