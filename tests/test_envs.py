@@ -222,3 +222,98 @@ def test_vector_env_api_and_errors():
     saw = gym.make_vec("movingmass/Sawtooth-v0", num_envs=2, time_limit=SHORT)
     assert isinstance(saw, gym.vector.SyncVectorEnv) and saw.single_action_space.shape == (4,)
     saw.close()
+
+
+# ----- issue 18 items 13, 14, 16: actions, seeds, sizes, closed envs, the exact step limit -----
+EXACT = 0.16   # 0.16 / 0.02 = 8.0 exactly in float64: the step limit is a whole number of steps
+
+
+def test_vector_env_truncates_at_an_exactly_dividing_limit_like_the_single_env():
+    """At a limit of exactly 8 steps both envs truncate at the 8th step, not the 9th. (SHORT =
+    9.5 steps could not tell `steps >= limit` from `steps > limit`; at the default 20 s / 0.02 s
+    = 1000.0 the latter ran 1001 steps.)"""
+    vec = menvs.VehicleVectorEnv("descent", 2, threads=0, time_limit=EXACT)
+    ref = gym.vector.SyncVectorEnv([lambda: menvs.VehicleEnv("descent", time_limit=EXACT)] * 2)
+    obs, _ = vec.reset(seed=4)
+    ref_obs, _ = ref.reset(seed=4)
+    rng = np.random.default_rng(4)
+    truncated_at = []
+    for k in range(10):
+        actions = _action(ref_obs, k, rng)   # the damped law: the episodes reach their time limit
+        out, ref_out = vec.step(actions), ref.step(actions)
+        for a, b in zip(out[:4], ref_out[:4]):
+            assert np.array_equal(a, b), k
+        assert not out[2].any()
+        if out[3].any():
+            truncated_at.append(k)
+        ref_obs = ref_out[0]
+    vec.close()
+    assert truncated_at == [7], truncated_at   # step 8 (k = 7) ends both; k = 8 is the autoreset
+
+
+@pytest.mark.parametrize("make", ["single", "vector"])
+@pytest.mark.parametrize("action", [
+    np.array([1 + 1j, 0, 0]), np.array([0, 0, 1j]), np.array([True, False, True]),
+    np.array(["1", "2", "3"]), np.array([1.0, None, 2.0], dtype=object)], ids=repr)
+def test_non_real_actions_are_refused(make, action):
+    """Complex actions were cast to float (the imaginary part dropped without a word)."""
+    if make == "single":
+        env = menvs.VehicleEnv("descent")
+        env.reset(seed=0)
+        a = action
+    else:
+        env = menvs.VehicleVectorEnv("descent", 2, threads=0)
+        env.reset(seed=0)
+        a = np.stack([action, action])
+    with pytest.raises(ValueError, match="real numbers"):
+        env.step(a)
+    env.step(np.zeros_like(a, dtype=np.int64))   # integers are real: accepted
+    env.close()
+
+
+def test_vector_env_takes_every_seed_the_single_env_takes():
+    top = 2 ** 32 - 1
+    single, _ = menvs.VehicleEnv("descent").reset(seed=top)
+    nxt, _ = menvs.VehicleEnv("descent").reset(seed=0)
+    for vec in (menvs.VehicleVectorEnv("descent", 2, threads=0),
+                gym.make_vec("movingmass/Sawtooth-v0", num_envs=2)):
+        obs, _ = vec.reset(seed=top)            # env 1 gets (s + 1) mod 2**32 = 0
+        if isinstance(vec, menvs.VehicleVectorEnv):
+            np.testing.assert_array_equal(obs[0], single)
+            np.testing.assert_array_equal(obs[1], nxt)
+        with pytest.raises(ValueError, match="4294967296"):   # the user's own value is quoted
+            vec.reset(seed=2 ** 32)
+        vec.close()
+
+
+@pytest.mark.parametrize("env_id", ["movingmass/Sawtooth-v0", "movingmass/Recover-v0"])
+def test_make_vec_with_no_envs_is_a_clear_error(env_id):
+    with pytest.raises(ValueError, match="num_envs must be a positive integer, got 0"):
+        gym.make_vec(env_id, num_envs=0)
+
+
+def test_num_envs_beyond_the_available_memory_is_refused_with_the_estimate(monkeypatch):
+    from movingmass.envs import _vector
+    assert _vector.check_num_envs(1000) == 1000   # ~12 MB: fits any machine that runs the suite
+    monkeypatch.setattr(_vector, "available_memory", lambda: 100_000_000)   # 100 MB left
+    with pytest.raises(ValueError, match=r"num_envs=20000 would need about 126 MB .* 100 MB available"):
+        menvs.VehicleVectorEnv("descent", 20000)
+    with pytest.raises(ValueError, match=r"would need about 120 MB \(20 vehicle model"):
+        gym.make_vec("movingmass/Sawtooth-v0", num_envs=20)   # one model per env
+    # a sequence of params: one model per distinct object
+    with pytest.raises(ValueError, match=r"\(17 vehicle model"):
+        menvs.VehicleVectorEnv("descent", 17, params=menvs.randomized_params(17, seed=0))
+
+
+@pytest.mark.parametrize("make", ["single", "vector"])
+def test_a_closed_env_refuses_to_step_or_reset(make):
+    env = menvs.VehicleEnv("descent") if make == "single" else menvs.VehicleVectorEnv("descent", 2, threads=0)
+    env.reset(seed=0)
+    action = env.action_space.sample() * 0
+    env.step(action)
+    env.close()
+    env.close()   # idempotent
+    with pytest.raises(gym.error.ClosedEnvironmentError):
+        env.step(action)
+    with pytest.raises(gym.error.ClosedEnvironmentError):
+        env.reset(seed=0)

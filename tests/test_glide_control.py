@@ -202,3 +202,15 @@ def test_bad_inputs_are_clear_errors():
         SawtoothPilot(ROGUE, DIVE, CLIMB, 10.0, 2.0)
     with pytest.raises(ValueError, match="dive must be"):
         SawtoothPilot(ROGUE, CLIMB, CLIMB, 2.0, 10.0)
+
+
+def test_pilot_switches_only_past_its_own_depth_in_each_phase():
+    """Issue 18 item 15: top 2 m, bottom 5 m. Diving at 3 m (below the top, above the bottom)
+    there is no switch; at 5.1 m it climbs; climbing at 3 m it stays; at 1.9 m it dives again.
+    Catches a dive test against depth_top (``depth > depth_top``): that pilot climbs at 3 m."""
+    pilot = SawtoothPilot(ROGUE, DIVE, CLIMB, depth_top=2.0, depth_bottom=5.0)
+    at = lambda depth: DIVE.state(position=(0.0, 0.0, -depth))   # noqa: E731 (z up: depth = -z)
+    for depth, phase in ((3.0, "dive"), (4.9, "dive"), (5.1, "climb"), (3.0, "climb"), (2.1, "climb"),
+                         (1.9, "dive"), (3.0, "dive")):
+        assert pilot.decide(at(depth)) == phase, (depth, pilot.switches)
+    assert pilot.switches == [("climb", 5.1), ("dive", 1.9)]
