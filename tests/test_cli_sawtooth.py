@@ -39,3 +39,26 @@ def test_bad_options_exit_2_with_one_line(args, message, tmp_path, capsys):
     rc = main(["render-sawtooth", "--seconds", "1", "--plot", str(tmp_path / "p.png"), *args])   # later options win
     err = capsys.readouterr().err.strip()
     assert rc == 2 and message in err and "\n" not in err, err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--camera", "nonexistent"], "--camera 'nonexistent' is not a camera of the scene; its cameras: overview, follow, chase"),
+    (["--seconds", "1e-9"], "--seconds must be a whole number of the task's control steps (0.05 s), got 1e-09"),
+    (["--seconds", "1.01"], "--seconds must be a whole number of the task's control steps"),
+    (["--seed", "-1"], "--seed must be an integer in [0, 2**32), got -1"),
+    (["--seed", str(2 ** 32)], "--seed must be an integer in [0, 2**32)"),
+])
+def test_options_are_checked_before_the_flight_and_nothing_is_left(args, message, tmp_path, capsys, monkeypatch):
+    """Issue 18 item 11: --camera nonexistent flew the whole mission, then failed naming nothing
+    and left the plot; --seconds 1e-9 silently flew 0.05 s; --seed -1 named no option."""
+    from movingmass.tasks import baselines
+
+    def no_flight(*a, **k):
+        raise AssertionError("the mission was flown before the options were checked")
+    monkeypatch.setattr(baselines, "record_episode", no_flight)
+    rc = main(["render-sawtooth", "--seconds", "1", "-o", str(tmp_path / "v.mp4"), "--plot", str(tmp_path / "p.png"),
+               *args])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.startswith("movingmass render-sawtooth: error: ") and message in err, err
+    assert "\n" not in err, err
+    assert list(tmp_path.iterdir()) == []

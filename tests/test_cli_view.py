@@ -60,3 +60,15 @@ def test_viewer_opens_on_a_virtual_display_and_a_signal_closes_it(tmp_path):
         assert view.returncode == -signal.SIGTERM
     finally:
         xvfb.kill()
+
+
+@pytest.mark.parametrize("target", [None, "movingmass", "glider", "renders/scenarios/stable_descent.json",
+                                    "renders/scenarios/rogue_glide.json"])
+def test_the_viewer_opens_on_the_tracking_camera(target):
+    """Issue 18 item 26: MuJoCo's viewer opens on visual/global cameraid; at -1 (the free camera)
+    it stayed where the hull started, and after 25 s showed only the seabed."""
+    import mujoco
+    m, _, _ = prepare(target)
+    assert m.vis.global_.cameraid == mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "follow") >= 0
+    follow = m.vis.global_.cameraid
+    assert m.cam_mode[follow] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM   # it follows the hull

@@ -49,6 +49,19 @@ def test_config_and_text_round_trip_exactly():
         assert back.engine == "pump"
 
 
+def test_axes_round_trip_without_lift_coefficients():
+    """Issue 18 item 17: axes that are not the defaults survive the round trip also when every
+    lift/drag coefficient is zero (a config() that wrote them only with coefficients passed the
+    test above, which sets coefficients). Axes as in the paper's vehicle: forward = e3, down = e1."""
+    h = HydroDescription(density=1025.0, volume=0.07, centre=[0.0, 0.0, 0.0], added_inertia=np.eye(6),
+                         forward_axis=[0.0, 0.0, 1.0], down_axis=[1.0, 0.0, 0.0])
+    assert not h.has_lift_drag
+    for back in (HydroDescription.from_config(h.config()), HydroDescription.from_text(h.text())):
+        np.testing.assert_array_equal(back.forward_axis, [0.0, 0.0, 1.0])
+        np.testing.assert_array_equal(back.down_axis, [1.0, 0.0, 0.0])
+        np.testing.assert_array_equal(back.coefficients, np.zeros(len(COEFFICIENTS)))
+
+
 @pytest.mark.parametrize("change, message", [
     (dict(density=-1.0), "density must lie in"),
     (dict(density=1e308), "density must lie in"),

@@ -1,6 +1,7 @@
 """The MJCF files and the MjSpec builder: numbers from VehicleParams, the load-time check."""
 
 import re
+import warnings
 
 import mujoco
 import numpy as np
@@ -147,3 +148,33 @@ def test_mujoco_fluid_backend_has_buoyancy_but_no_added_mass_in_m():
     with callback.installed():
         mujoco.mj_forward(m, d)
     assert np.abs(d.qacc[:3]).max() < 1e-9
+
+
+def test_public_build_model_default_carries_its_physics():
+    """Issue 18 item 22: movingmass.build_model()'s default was the callback backend, whose forces
+    act only while the callback is installed: under plain mj_step the hull fell 5.5 m in 1 s from
+    home. The default is now the plugin when it is loaded, and home is a steady descent."""
+    import movingmass
+    from movingmass.mujoco import plugin
+    if not plugin.load():
+        pytest.skip("needs the native plugin")
+    m = movingmass.build_model()
+    assert mjcf.hydro_backend(m) == "plugin"
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
+    for _ in range(1000):   # 1 s of RK4 at 1 ms
+        mujoco.mj_step(m, d)
+    # Equilibrium (9) is a fixed point of both models: only round-off moves it (measured < 1e-13;
+    # the bound is 1e-9 of the 0.5 m travelled, where falling would be 5 m off).
+    np.testing.assert_allclose(d.qpos[:3], [0.0, 0.0, -DEFAULT_SPEED], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(d.qvel[:3], [0.0, 0.0, -DEFAULT_SPEED], rtol=0, atol=1e-9)
+
+
+def test_default_backend_without_the_plugin_says_the_callback_is_not_installed(monkeypatch):
+    monkeypatch.setattr(mjcf, "plugin_available", lambda: False)
+    with pytest.warns(RuntimeWarning, match=r"callback.installed\(\)"):
+        m = mjcf.build_model()
+    assert mjcf.hydro_backend(m) == "callback" and not callback.is_installed()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")    # an explicit choice is the caller's: no warning
+        mjcf.build_model(hydro="callback")
