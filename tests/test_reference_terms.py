@@ -11,6 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from movingmass._linalg import quat_to_mat
+from movingmass.errors import BudgetExceeded
 from movingmass.params import VehicleParams, stack_arrays
 from movingmass.reference import equations as D
 from movingmass.reference.forces import damping_wrench, external_wrench, lift_drag_wrench
@@ -49,6 +50,27 @@ def _pump(t, s):
     return 2e-5 * np.sin(0.5 * t)
 
 
+# DOP853 evaluations of the all-terms runs: measured 15653 (Case 1) and 14753 (Case 2). The
+# budget is twice that: wrong physics (a lift/drag mutant of the reference: atan2's arguments
+# swapped, the lift's sign) that makes the run stiff fails here within twice the correct run's
+# time, by a message, instead of grinding on towards the default budget (420000 evaluations, past
+# the 120 s pytest timeout).
+ALL_TERMS_NFEV = 32000
+
+
+def _within_budget(run, *args, **kwargs):
+    """run(*args, max_nfev=ALL_TERMS_NFEV, **kwargs), a test failure past the budget."""
+    try:
+        return run(*args, max_nfev=ALL_TERMS_NFEV, **kwargs)
+    except BudgetExceeded as exc:
+        pytest.fail(f"the all-terms reference run needed more than {ALL_TERMS_NFEV} evaluations "
+                    f"(twice the correct 20 s run's): the physics changed? {exc}")
+
+
+def _budgeted(rhs, y0, t, a, ctrl):
+    return _within_budget(reference, functools.partial(rhs, pump=_pump), y0, t, a, ctrl)
+
+
 @pytest.fixture(scope="module")
 def all_terms_runs():
     p = _all_terms_vehicle()
@@ -56,8 +78,8 @@ def all_terms_runs():
     ctrl = default_scenario().controller.build()
     t = np.linspace(0.0, 20.0, 201)
     s0 = _start()
-    y1 = reference(functools.partial(D.case1_rhs, pump=_pump), D.state_to_case1(s0, a), t, a, ctrl)
-    y2 = reference(functools.partial(D.case2_rhs, pump=_pump), D.state_to_case2(s0, a), t, a, ctrl)
+    y1 = _budgeted(D.case1_rhs, D.state_to_case1(s0, a), t, a, ctrl)
+    y2 = _budgeted(D.case2_rhs, D.state_to_case2(s0, a), t, a, ctrl)
     return p, a, t, D.case1_to_state(y1, a), D.case2_to_state(y2, a)
 
 
@@ -322,11 +344,11 @@ def test_run_in_a_current_is_the_still_water_run_shifted():
     ctrl = default_scenario().controller.build()   # u = -K r: frame-invariant
     t = np.linspace(0.0, 10.0, 2001)
     ground0 = _start()
-    moving = reference_in_current(a, ground0, t, CURRENT, ctrl, pump=_pump)
+    moving = _within_budget(reference_in_current, a, ground0, t, CURRENT, ctrl, pump=_pump)   # 10 s
     # Still water, started with the same velocity relative to the water (v - R^T c):
     r0 = quat_to_mat(ground0.quaternion)
     still0 = ground0._replace(velocity=ground0.velocity - r0.T @ CURRENT)
-    y = reference(functools.partial(D.case1_rhs, pump=_pump), D.state_to_case1(still0, a), t, a, ctrl)
+    y = _budgeted(D.case1_rhs, D.state_to_case1(still0, a), t, a, ctrl)
     still = D.case1_to_state(y, a)
     rt = np.swapaxes(quat_to_mat(still.quaternion), -1, -2)
     # The same integration, shifted: round-off of b + c t (|b| ~ 5 m) and of R^T c.
