@@ -51,11 +51,12 @@ def _pump(t, s):
 
 
 # DOP853 evaluations of the all-terms runs: measured 15653 (Case 1) and 14753 (Case 2). The
-# budget is twice that: wrong physics (a lift/drag mutant of the reference: atan2's arguments
-# swapped, the lift's sign) that makes the run stiff fails here within twice the correct run's
-# time, by a message, instead of grinding on towards the default budget (420000 evaluations, past
-# the 120 s pytest timeout).
-ALL_TERMS_NFEV = 32000
+# budget leaves 15 % above that: the reference's lift/drag mutants of the mutation audit need
+# more (atan2's arguments swapped: stiff, 32000 spent by t = 0.25 s; the lift's sign flipped:
+# 20609 and 19757), and now fail here by a message within the correct run's time instead of
+# grinding on towards the default budget (420000 evaluations, past the 120 s pytest timeout).
+# A legitimate change of the physics that needs more steps says so here too: re-measure then.
+ALL_TERMS_NFEV = 18000
 
 
 def _within_budget(run, *args, **kwargs):
@@ -64,22 +65,28 @@ def _within_budget(run, *args, **kwargs):
         return run(*args, max_nfev=ALL_TERMS_NFEV, **kwargs)
     except BudgetExceeded as exc:
         pytest.fail(f"the all-terms reference run needed more than {ALL_TERMS_NFEV} evaluations "
-                    f"(twice the correct 20 s run's): the physics changed? {exc}")
+                    f"(the correct 20 s run needs 15653): the physics changed? {exc}")
 
 
 def _budgeted(rhs, y0, t, a, ctrl):
-    return _within_budget(reference, functools.partial(rhs, pump=_pump), y0, t, a, ctrl)
+    return reference(functools.partial(rhs, pump=_pump), y0, t, a, ctrl, max_nfev=ALL_TERMS_NFEV)
 
 
 @pytest.fixture(scope="module")
 def all_terms_runs():
+    """(params, arrays, t, Case 1 States, Case 2 States), or the BudgetExceeded of a run past
+    ALL_TERMS_NFEV: returned, not raised, so that the test fails by its assertion (a fixture's
+    exception would be a setup error)."""
     p = _all_terms_vehicle()
     a = p.arrays()
     ctrl = default_scenario().controller.build()
     t = np.linspace(0.0, 20.0, 201)
     s0 = _start()
-    y1 = _budgeted(D.case1_rhs, D.state_to_case1(s0, a), t, a, ctrl)
-    y2 = _budgeted(D.case2_rhs, D.state_to_case2(s0, a), t, a, ctrl)
+    try:
+        y1 = _budgeted(D.case1_rhs, D.state_to_case1(s0, a), t, a, ctrl)
+        y2 = _budgeted(D.case2_rhs, D.state_to_case2(s0, a), t, a, ctrl)
+    except BudgetExceeded as exc:
+        return exc
     return p, a, t, D.case1_to_state(y1, a), D.case2_to_state(y2, a)
 
 
@@ -175,6 +182,9 @@ def test_zero_terms_reproduce_todays_vector_field_bit_for_bit(zeroed):
 
 # ----- Case 1 = Case 2 with every term on ------------------------------------------------------
 def test_case1_and_case2_agree_with_every_term_on(all_terms_runs):
+    assert not isinstance(all_terms_runs, BudgetExceeded), (
+        f"the all-terms reference runs needed more than {ALL_TERMS_NFEV} evaluations (the correct "
+        f"20 s run needs 15653): the physics changed? {all_terms_runs}")
     p, a, t, s1, s2 = all_terms_runs
     # Two formulations at rtol = atol = 1e-12 over ~1300 accepted steps: the bound of
     # test_integrate.py, 1e-9 per unit of state (measured 3.4e-10, in Omega).
@@ -348,7 +358,8 @@ def test_run_in_a_current_is_the_still_water_run_shifted():
     # Still water, started with the same velocity relative to the water (v - R^T c):
     r0 = quat_to_mat(ground0.quaternion)
     still0 = ground0._replace(velocity=ground0.velocity - r0.T @ CURRENT)
-    y = _budgeted(D.case1_rhs, D.state_to_case1(still0, a), t, a, ctrl)
+    y = _within_budget(reference, functools.partial(D.case1_rhs, pump=_pump), D.state_to_case1(still0, a),
+                       t, a, ctrl)
     still = D.case1_to_state(y, a)
     rt = np.swapaxes(quat_to_mat(still.quaternion), -1, -2)
     # The same integration, shifted: round-off of b + c t (|b| ~ 5 m) and of R^T c.
