@@ -505,6 +505,20 @@ static int configure_engine(const mjModel* m, int instance, mmhHydro* h, const c
   return 0;
 }
 
+// The numbers that tell a rigid M from an augmented one (mmh_hydro_mass_state). The free joint's
+// linear block of the rigid M is (subtree mass) I + diag(armature): its trace is trace_rigid, up
+// to the round-off of summing the bodies' masses in another order; J^T Theta J adds R T22 R^T,
+// whose trace is tr(T22) for every orientation R. The allowance, 1e-9 of the larger trace, is
+// ~1e6 times that round-off; below 100 allowances tr(T22) cannot be told from it (e.g. a hull
+// with no added mass along any axis), and compute then always rebuilds M (today's path).
+static void configure_mass_check(const mjModel* m, mmhHydro* h) {
+  h->trace_rigid = 3 * m->body_subtreemass[h->body];
+  for (int i = 0; i < 3; i++) h->trace_rigid += m->dof_armature[h->dofadr + i];
+  h->trace_added = h->theta[3 * 6 + 3] + h->theta[4 * 6 + 4] + h->theta[5 * 6 + 5];
+  h->trace_tol = 1e-9 * (h->trace_rigid + h->trace_added);
+  if (!(isfinite(h->trace_tol) && h->trace_added > 100 * h->trace_tol)) h->trace_tol = 0;
+}
+
 int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, int errsz) {
   char prefix[600];
   memset(h, 0, sizeof(*h));
@@ -521,69 +535,113 @@ int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, 
       configure_engine(m, instance, h, prefix, err, errsz)) {
     return -1;
   }
+  configure_mass_check(m, h);
   return 0;
 }
 
 //---------------------------------- physics -------------------------------------------------------
 
+// a[0] b[0] + a[sa] b[sb] + a[2 sa] b[2 sb], summed from 0 in that order (as a loop would)
+static inline mjtNum dot3_strided(const mjtNum* a, int sa, const mjtNum* b, int sb) {
+  mjtNum acc = 0;
+  acc += a[0] * b[0];
+  acc += a[sa] * b[sb];
+  acc += a[2 * sa] * b[2 * sb];
+  return acc;
+}
+
+// The stored lower triangle of A = J^T Theta J, entry (r, c) at madr[r (r + 1) / 2 + c], r >= c, in
+// the (lin, ang) order of the free joint:
+//   A_lin,lin = R T22 R^T (rows 0-2),  A_ang,lin = T12 R^T = (R T21)^T,  A_ang,ang = T11 (rows 3-5).
+// Only the 21 stored entries are computed, each once and in the same operations as the full 6x6
+// product (so bit for bit its entries): 72 multiplications.
 void mmh_hydro_add_mass(const mjModel* m, mjData* d, const mmhHydro* h) {
-  const mjtNum* R = d->xmat + 9 * h->body;  // body -> world
+  const mjtNum* R = d->xmat + 9 * h->body;  // body -> world; row r of R at R + 3 r
   const mjtNum* T = h->theta;
-  mjtNum a[36];  // A = J^T Theta J on the free joint's dofs (lin, ang)
-  mjtNum t22rt[9], t21[9];
+  mjtNum* M = d->M;
+  const int* adr = h->madr;
+  mjtNum t22rt[9];  // T22 R^T: (r, c) = row r of T22 . row c of R
   for (int r = 0; r < 3; r++) {
-    for (int c = 0; c < 3; c++) {
-      mjtNum acc = 0;  // (T22 R^T)_rc
-      for (int q = 0; q < 3; q++) acc += T[(3 + r) * 6 + 3 + q] * R[c * 3 + q];
-      t22rt[r * 3 + c] = acc;
-      t21[r * 3 + c] = T[(3 + r) * 6 + c];
+    for (int c = 0; c < 3; c++) t22rt[r * 3 + c] = dot3_strided(T + (3 + r) * 6 + 3, 1, R + c * 3, 1);
+  }
+  for (int r = 0; r < 3; r++) {
+    for (int c = 0; c <= r; c++) {  // A_lin,lin (r, c) = row r of R . column c of T22 R^T
+      M[adr[r * (r + 1) / 2 + c]] += dot3_strided(R + r * 3, 1, t22rt + c, 3);
     }
   }
   for (int r = 0; r < 3; r++) {
-    for (int c = 0; c < 3; c++) {
-      mjtNum ll = 0, la = 0;
-      for (int q = 0; q < 3; q++) {
-        ll += R[r * 3 + q] * t22rt[q * 3 + c];  // R T22 R^T
-        la += R[r * 3 + q] * t21[q * 3 + c];    // R T21
-      }
-      a[r * 6 + c] = ll;
-      a[r * 6 + 3 + c] = la;
-      a[(3 + c) * 6 + r] = la;                       // A_ang,lin = T12 R^T = (R T21)^T
-      a[(3 + r) * 6 + 3 + c] = T[r * 6 + c];         // T11
+    int row = (3 + r) * (4 + r) / 2;  // first stored entry of row 3 + r
+    for (int c = 0; c < 3; c++) {     // A_ang,lin (r, c) = (R T21)_cr = row c of R . column r of T21
+      M[adr[row + c]] += dot3_strided(R + c * 3, 1, T + 3 * 6 + r, 6);
     }
+    for (int c = 0; c <= r; c++) M[adr[row + 3 + c]] += T[r * 6 + c];  // A_ang,ang = T11
   }
-  int n = 0;
-  for (int r = 0; r < 6; r++) {
-    for (int c = 0; c <= r; c++) d->M[h->madr[n++]] += a[r * 6 + c];
-  }
+}
+
+int mmh_hydro_mass_state(const mjData* d, const mmhHydro* h) {
+  if (h->trace_tol == 0) return MMH_M_UNKNOWN;
+  // madr[0], madr[2], madr[5]: the diagonal entries (0, 0), (1, 1), (2, 2) of the lower triangle
+  mjtNum trace = d->M[h->madr[0]] + d->M[h->madr[2]] + d->M[h->madr[5]];
+  if (mju_abs(trace - h->trace_rigid) <= h->trace_tol) return MMH_M_RIGID;
+  if (mju_abs(trace - h->trace_rigid - h->trace_added) <= h->trace_tol) return MMH_M_AUGMENTED;
+  return MMH_M_UNKNOWN;
+}
+
+// Inline 3- and 6-vector arithmetic for the per-call terms: MuJoCo's mju_* helpers are library
+// calls, which cost more than these few operations. Each does the operations of its mju_*
+// namesake in the same order (so the forces are bit for bit those computed with them):
+// a x b; R v; v . w summed as mju_dot sums 6 terms ((p0 + p2) + (p1 + p3)) + (p4 + p5).
+static inline void cross3(mjtNum res[3], const mjtNum a[3], const mjtNum b[3]) {
+  mjtNum r0 = a[1] * b[2] - a[2] * b[1], r1 = a[2] * b[0] - a[0] * b[2];
+  mjtNum r2 = a[0] * b[1] - a[1] * b[0];
+  res[0] = r0;
+  res[1] = r1;
+  res[2] = r2;
+}
+
+static inline mjtNum dot6(const mjtNum a[6], const mjtNum b[6]) {
+  mjtNum p0 = 0, p1 = 0, p2 = 0, p3 = 0;  // mju_dot's four partial sums, each from 0
+  p0 += a[0] * b[0];
+  p1 += a[1] * b[1];
+  p2 += a[2] * b[2];
+  p3 += a[3] * b[3];
+  mjtNum res = (p0 + p2) + (p1 + p3);
+  return res + (a[4] * b[4] + a[5] * b[5]);
+}
+
+// res = T v for a row-major 6x6 T (mju_mulMatVec(res, T, v, 6, 6))
+static inline void mul6(mjtNum res[6], const mjtNum T[36], const mjtNum v[6]) {
+  for (int r = 0; r < 6; r++) res[r] = dot6(T + 6 * r, v);
 }
 
 // qfrc += (R f, tau) for a body wrench (tau, f) about the body origin
 static void add_body_wrench(mjtNum* qfrc, const mjtNum* R, const mjtNum tau[3], const mjtNum f[3]) {
-  mjtNum fw[3];
-  mju_mulMatVec3(fw, R, f);
-  mju_addTo3(qfrc, fw);
-  mju_addTo3(qfrc + 3, tau);
+  for (int i = 0; i < 3; i++) {
+    qfrc[i] += R[3 * i] * f[0] + R[3 * i + 1] * f[1] + R[3 * i + 2] * f[2];
+    qfrc[3 + i] += tau[i];
+  }
 }
 
 // Kirchhoff/Munk and J-dot terms on the twist relative to the water, xi_r = (Omega, v_r)
 static void add_ideal(mjtNum* qfrc, const mjtNum* R, const mjtNum* T, const mjtNum xi[6]) {
   // fluid momenta (Pi_f, P_f) = Theta xi_r
   mjtNum mom[6], w[6] = {0}, jdot[6];
-  mju_mulMatVec(mom, T, xi, 6, 6);
+  mul6(mom, T, xi);
 
   // -Theta Jdot qdot = Theta (0, Omega x v_r)
-  mju_cross(w + 3, xi, xi + 3);
-  mju_mulMatVec(jdot, T, w, 6, 6);
+  cross3(w + 3, xi, xi + 3);
+  mul6(jdot, T, w);
 
   // tau = Pi_f x Omega + P_f x v_r + jdot_ang;  f = P_f x Omega + jdot_lin
   mjtNum tau[3], f[3], tmp[3];
-  mju_cross(tau, mom, xi);
-  mju_cross(tmp, mom + 3, xi + 3);
-  mju_addTo3(tau, tmp);
-  mju_addTo3(tau, jdot);
-  mju_cross(f, mom + 3, xi);
-  mju_addTo3(f, jdot + 3);
+  cross3(tau, mom, xi);
+  cross3(tmp, mom + 3, xi + 3);
+  cross3(f, mom + 3, xi);
+  for (int i = 0; i < 3; i++) {
+    tau[i] += tmp[i];
+    tau[i] += jdot[i];
+    f[i] += jdot[3 + i];
+  }
   add_body_wrench(qfrc, R, tau, f);
 }
 
@@ -795,19 +853,38 @@ static void hydro_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_dat
 }
 
 // mj_passive calls the passive plugins one after the other in instance order (after MuJoCo's own
-// springs, dampers, fluid and mjcb_passive). The model's first instance of this plugin rebuilds
-// M from the composite rigid-body inertia (mj_makeM; so the stage is idempotent when
-// mj_forwardSkip re-runs it without the position stage), adds J^T Theta J for every instance, and
-// factors M once (and re-projects the constraints with it); every instance then adds its own
-// forces. No instance ever wipes another's augmentation, and the factor qLD that
-// mj_fwdAcceleration and the integrators use includes all of them.
+// springs, dampers, fluid and mjcb_passive). The model's first instance of this plugin makes M
+// the composite rigid-body inertia plus J^T Theta J of every instance, factors it once (and
+// re-projects the constraints with the new factor); every instance then adds its own forces. No
+// instance ever wipes another's augmentation, and the factor qLD that mj_fwdAcceleration and the
+// integrators use includes all of them.
+//
+// M is usually still the rigid one that mj_fwdPosition has just built and factored: then the
+// block is added to it as it is. When the passive stage runs again without the position stage
+// (mj_forwardSkip(mjSTAGE_POS), finite differences) M already holds the augmentation: then M is
+// rebuilt first (mj_makeM), so that the stage is idempotent. The plugin keeps no state to tell
+// the two apart: it reads the trace of each free joint's linear block in M itself
+// (mmh_hydro_mass_state). Only if every instance's block is rigid is the rebuild skipped; when
+// the trace says neither (something else changed M, or tr(Theta22) is too small to tell), M is
+// rebuilt, as it always was before. Both ways M and qLD are bit for bit the same: the skipped
+// mj_makeM would rebuild exactly the M that mj_fwdPosition built.
 static void hydro_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   const mmhHydro* h = lookup(m, instance);
   if (!h) return;
   if (h->first) {
-    mj_makeM(m, d);
+    int rigid = mmh_hydro_mass_state(d, h) == MMH_M_RIGID, others = 0;
+    for (int i = instance + 1; rigid && i < m->nplugin; i++) {
+      if (m->plugin[i] != m->plugin[instance]) continue;
+      const mmhHydro* hi = lookup(m, i);
+      if (hi) rigid = mmh_hydro_mass_state(d, hi) == MMH_M_RIGID;
+      others = 1;
+    }
+    if (others) {
+      h = lookup(m, instance);  // the other lookups may have replaced it
+      if (!h) return;
+    }
+    if (!rigid) mj_makeM(m, d);
     mmh_hydro_add_mass(m, d, h);
-    int others = 0;
     for (int i = instance + 1; i < m->nplugin; i++) {
       if (m->plugin[i] != m->plugin[instance]) continue;
       const mmhHydro* hi = lookup(m, i);

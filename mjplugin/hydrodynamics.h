@@ -52,6 +52,9 @@ typedef struct mmhHydro_ {
   int dofadr;        // first dof of the hull's free joint: (v_w [3], Omega [3])
   int first;         // 1: the model's first instance of this plugin (rebuilds and factors M)
   int madr[21];      // addresses in mjData.M of the free-joint block's lower triangle (r >= c)
+  mjtNum trace_rigid;  // 3 x subtree mass + the linear dofs' armature: tr(M_lin,lin) of the rigid M
+  mjtNum trace_added;  // tr(Theta22) = tr(R Theta22 R^T): what the added inertia adds to it
+  mjtNum trace_tol;    // round-off allowance of a trace compare; 0: cannot tell (always rebuild)
   int auto_geom;     // the ellipsoid geom some "auto" value came from, -1: none
   mjtNum density;    // rho [kg/m^3]
   mjtNum volume;     // V [m^3]
@@ -74,6 +77,11 @@ int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, 
 
 // M(free-joint block) += J^T Theta J, J = [[0, I], [R^T, 0]] (only the stored lower triangle).
 void mmh_hydro_add_mass(const mjModel* m, mjData* d, const mmhHydro* h);
+
+// What d->M holds on the instance's free joint, told from the trace of its linear block:
+// MMH_M_RIGID (as mj_makeM leaves it), MMH_M_AUGMENTED (rigid + J^T Theta J), MMH_M_UNKNOWN.
+enum { MMH_M_UNKNOWN = 0, MMH_M_RIGID, MMH_M_AUGMENTED };
+int mmh_hydro_mass_state(const mjData* d, const mmhHydro* h);
 
 // qfrc_passive += Kirchhoff/Munk terms, the J-dot term (relative to the current opt.wind),
 // buoyancy at the centre of buoyancy, and the optional damping, lift/drag and engine terms.

@@ -386,7 +386,8 @@ def test_two_vehicles_in_one_model():
 
 def test_passive_stage_is_idempotent():
     """Re-running the passive stage without the position stage (mj_forwardSkip(mjSTAGE_POS), as
-    finite differences do) gives bit-identical M and qacc: M is rebuilt, never added twice."""
+    finite differences do) gives bit-identical M and qacc: M is rebuilt, never added twice (the
+    first pass added the block to the rigid M of mj_fwdPosition without rebuilding it)."""
     m = compile_xml(model_xml([vehicle(CASES["offset"])]))
     d = mujoco.MjData(m)
     random_state(m, d, np.random.default_rng(6))
@@ -396,6 +397,52 @@ def test_passive_stage_is_idempotent():
         mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
         np.testing.assert_array_equal(full_m(m, d), m0)
         np.testing.assert_array_equal(d.qacc, a0)
+
+
+@pytest.mark.parametrize("integrator", ["RK4", "implicitfast"])
+def test_rigid_and_augmented_entry_agree_bit_for_bit_with_active_limits(integrator):
+    """In mj_forward the plugin finds M still rigid (mj_fwdPosition built it) and adds the block
+    to it; in mj_forwardSkip(mjSTAGE_POS) it finds M augmented, by the trace of the free joint's
+    linear block, and rebuilds it first. Both give the same M, factor, constraint forces and qacc
+    bit for bit, here with the mass pushed past its slider limits (active limit rows)."""
+    from movingmass.mujoco.model import build_model
+
+    m = build_model(CASES["offset"], "plugin", integrator=integrator)
+    d = mujoco.MjData(m)
+    random_state(m, d, np.random.default_rng(21))
+    d.qpos[7:10] = (0.2, -0.2, 0.5)  # beyond every slider's range (|r_i| <= a_i / sqrt(3))
+    mujoco.mj_forward(m, d)
+    assert d.nefc >= 3
+    want = [d.M.copy(), d.qLD.copy(), d.efc_force.copy(), d.qacc.copy()]
+    for _ in range(2):
+        mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
+        for a, b in zip([d.M, d.qLD, d.efc_force, d.qacc], want):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("t22", [0.0, 1e-12])
+def test_hull_without_translational_added_mass_rebuilds_every_time(t22):
+    """With tr(Theta22) too small to tell a rigid M from an augmented one (0, or 1e-12 kg against
+    the allowance of 1e-9 of the trace, ~2e-7 kg) the plugin always rebuilds M: re-running the
+    passive stage must not add the rotational block T11 a second time."""
+    theta = np.diag([1.0, 2.0, 3.0, t22, t22, t22])
+    p = CASES["paper"]
+    mp = compile_xml(model_xml([vehicle(p, config=dict(explicit_config(p),
+                                                       added_inertia=numbers(upper21(theta))))]))
+    mb = compile_xml(model_xml([vehicle(p, hydro="none")]))
+    dp, db = mujoco.MjData(mp), mujoco.MjData(mb)
+    random_state(mp, dp, np.random.default_rng(8))
+    db.qpos[:], db.qvel[:] = dp.qpos, dp.qvel
+    mujoco.mj_forward(mb, db)
+    want = full_m(mb, db)
+    for k in range(3):
+        if k == 0:
+            mujoco.mj_forward(mp, dp)
+            want[0:6, 0:6] += spec_added_mass(theta, body_rotation(dp, 1))
+        else:
+            mujoco.mj_forwardSkip(mp, dp, mujoco.mjtStage.mjSTAGE_POS, 0)
+        np.testing.assert_allclose(full_m(mp, dp), want, rtol=0,
+                                   atol=ROUND_OFF * np.abs(want).max())
 
 
 def test_copied_data_steps_identically():
