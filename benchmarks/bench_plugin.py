@@ -29,9 +29,13 @@ each stepped with RK4 and with implicitfast; the engine's pump runs at ctrl = 2e
                  overhead to every step (how most scripts step)
 Every timing is the best of --repeat rounds (default 40) of --nstep steps (default 250) from
 the same state (the minimum is the least noisy estimate of the cost on a shared machine, and
-short runs are more often uninterrupted); each round times every model once, in turn, so that
-load changes hit all alike; ratios are to "bare" (and all_terms also to
+short runs are more often uninterrupted); each round times every model once, in turn (the
+callback installed only while its own models run), so that load changes hit all alike; ratios are to "bare" (and all_terms also to
 "bare_engine") in the same run and the same loop.
+--clock cpu times the calling thread's CPU time (time.thread_time) instead of the wall clock:
+on a machine shared with other jobs the wall clock also counts the time the process waited for a
+core, the CPU time nearly only its own work (mujoco.rollout runs on the calling thread here).
+--backends restricts the models (bare is always included: it is the ratios' baseline).
 Batch: mujoco.batch.Batch(model, nsim) stepped --batch-nstep steps per call (plugin, all_terms,
 bare, RK4), for each thread count, in steps per second.
 
@@ -41,6 +45,7 @@ Command (docs/benchmarks.md): PYTHONPATH=src python benchmarks/bench_plugin.py
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
@@ -124,18 +129,24 @@ def initial_state(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return out, d.ctrl.copy()
 
 
-def python_loop(m, state, ctrl, nstep):
-    """A timer: seconds for nstep steps of a Python loop over mj_step from state."""
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}
+clock = CLOCKS["wall"]
+
+
+def python_loop(m, state, ctrl, nstep, hook=contextlib.nullcontext):
+    """A timer: seconds for nstep steps of a Python loop over mj_step from state, inside
+    ``with hook():`` (the callback's installed(), so that other models run without it)."""
     d = mujoco.MjData(m)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
     def run():
-        mujoco.mj_setState(m, d, state, spec)
-        d.ctrl[:] = ctrl
-        t0 = time.perf_counter()
-        for _ in range(nstep):
-            mujoco.mj_step(m, d)
-        return time.perf_counter() - t0
+        with hook():
+            mujoco.mj_setState(m, d, state, spec)
+            d.ctrl[:] = ctrl
+            t0 = clock()
+            for _ in range(nstep):
+                mujoco.mj_step(m, d)
+            return clock() - t0
 
     return run
 
@@ -148,9 +159,9 @@ def c_loop(m, state, ctrl, nstep, pool):
     control = np.asarray(ctrl, dtype=float).reshape(1, 1, -1) if m.nu else None  # tiled
 
     def run():
-        t0 = time.perf_counter()
+        t0 = clock()
         pool.rollout(m, d, state[None], control, nstep=nstep, state=out)
-        return time.perf_counter() - t0
+        return clock() - t0
 
     return run
 
@@ -198,7 +209,16 @@ def main(argv=None) -> int:
                     help="batch thread counts (default 1, 2, 4, ... up to the CPU count)")
     ap.add_argument("--no-batch", action="store_true", help="skip the batch throughput")
     ap.add_argument("--json", help="also write the numbers to this file")
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
+                    help="wall clock or the thread's CPU time (see the module docstring)")
+    ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=None,
+                    help="only these models (and bare)")
     args = ap.parse_args(argv)
+    global clock
+    clock = CLOCKS[args.clock]
+    backends = BACKENDS if args.backends is None else tuple(
+        b for b in BACKENDS if b == "bare" or b in args.backends
+        or (b == "bare_engine" and any("all_terms" in x for x in args.backends)))
     if min(args.nstep, args.repeat, args.batch_repeat, args.nsim, args.batch_nstep) < 1:
         ap.error("--nstep, --repeat, --batch-repeat, --nsim and --batch-nstep must be positive")
     if args.threads is not None and min(args.threads) < 1:
@@ -213,30 +233,29 @@ def main(argv=None) -> int:
     cpus = os.cpu_count() or 1
     threads = args.threads or sorted({1, *[2 ** k for k in range(1, 8) if 2 ** k <= cpus], cpus})
     pool = rollout.Rollout(nthread=0)
-    timers, callback_timers = {}, {}
+    timers = {}
     for integrator in INTEGRATORS:
-        for backend in BACKENDS:
+        for backend in backends:
             m = build(backend, integrator)
             s, ctrl = initial_state(m)
             if backend in CALLBACKS:  # a Python callback cannot run inside the C loop
-                callback_timers[(integrator, backend, "python")] = python_loop(m, s, ctrl, args.nstep)
+                timers[(integrator, backend, "python")] = python_loop(m, s, ctrl, args.nstep,
+                                                                      callback.installed)
             else:
                 timers[(integrator, backend, "c")] = c_loop(m, s, ctrl, args.nstep, pool)
                 timers[(integrator, backend, "python")] = python_loop(m, s, ctrl, args.nstep)
-    best = best_times(timers, args.repeat, "per-step cost, MuJoCo loops")
-    with callback.installed():
-        best.update(best_times(callback_timers, args.repeat, "per-step cost, callback"))
+    best = best_times(timers, args.repeat, "per-step cost")
     pool.close()
     per_step = {}
     for (integrator, backend, loop), t in best.items():
         per_step.setdefault((integrator, backend), {})[loop] = t / args.nstep
 
-    print(f"\nper-step cost (best of {args.repeat} x {args.nstep} steps), ratio to bare MuJoCo "
-          f"in the same loop; all_terms also to bare_engine\n")
+    print(f"\nper-step cost (best of {args.repeat} x {args.nstep} steps, {args.clock} clock), ratio "
+          f"to bare MuJoCo in the same loop; all_terms also to bare_engine\n")
     print("| integrator | backend | C loop [us/step] | ratio | Python loop [us/step] | ratio |")
     print("|---|---|---|---|---|---|")
     for integrator in INTEGRATORS:
-        for backend in BACKENDS:
+        for backend in backends:
             e = per_step[(integrator, backend)]
             bases = [("bare", per_step[(integrator, "bare")])]
             if backend in ("all_terms", "callback_all_terms"):

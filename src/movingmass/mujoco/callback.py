@@ -11,6 +11,10 @@ plugin's), the passive stage
 2. adds every velocity and buoyancy term of :func:`movingmass.mujoco.wrench.qfrc_free_joint`
    to qfrc_passive, with the current read live from ``opt.wind`` and gravity from ``opt.gravity``.
 
+The terms are evaluated by :class:`movingmass.mujoco.wrench_fast.FastHull`, the scalar twin of
+the readable :mod:`movingmass.mujoco.wrench` (tested against it to round-off): numpy's per-call
+overhead on 3-vectors made the readable form most of the cost of a step.
+
 Models without such texts are left untouched; several vehicles per model are fine. The callback
 is process-global: use ``with movingmass.mujoco.callback.installed(): ...`` (nests; restores
 whatever callback was there before, which keeps being called for every model).
@@ -31,7 +35,7 @@ import numpy as np
 
 from movingmass.mujoco.hydro import TEXT_PREFIX, HydroDescription
 from movingmass.mujoco.slots import GlobalCallback, ModelCache
-from movingmass.mujoco.wrench import added_mass_block, qfrc_free_joint
+from movingmass.mujoco.wrench_fast import FastHull
 
 __all__ = ["VehicleHydro", "hydro_vehicles", "installed", "install", "uninstall", "is_installed",
            "invalidate"]
@@ -44,7 +48,7 @@ class VehicleHydro(NamedTuple):
     HydroDescription; m_index: (21,) addresses in mjData.M of the lower triangle of the 6x6 dof
     block, in the order of (rows, cols); flat = 6 rows + cols (indices into a 6x6 block);
     engine_act: address in mjData.act of the buoyancy engine's dV (-1: none); engine_position:
-    (3,) its site in the body frame.
+    (3,) its site in the body frame; fast: the FastHull that evaluates its terms.
     """
 
     name: str
@@ -55,6 +59,7 @@ class VehicleHydro(NamedTuple):
     flat: np.ndarray
     engine_act: int
     engine_position: np.ndarray
+    fast: FastHull
 
 
 def _m_index(m: mujoco.MjModel, dof: int):
@@ -110,7 +115,8 @@ def _parse(m: mujoco.MjModel) -> tuple[VehicleHydro, ...]:
         dof = int(m.jnt_dofadr[jnt])
         index, flat = _m_index(m, dof)
         act, position = _engine(m, body, hydro.engine)
-        vehicles.append(VehicleHydro(body_name, body, dof, hydro, index, flat, act, position))
+        vehicles.append(VehicleHydro(body_name, body, dof, hydro, index, flat, act, position,
+                                     FastHull(hydro)))
     return tuple(vehicles)
 
 
@@ -127,19 +133,25 @@ def invalidate(m: mujoco.MjModel) -> None:
     _MODELS.pop(m)
 
 
+_GRAVITY_OFF = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+
+
 def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
-    # Buoyancy is the fluid's reaction to gravity: like the weights, it goes when gravity is off.
-    gravity_on = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY)
-    gravity = np.array(m.opt.gravity) if gravity_on else None
-    current = np.array(m.opt.wind)
+    # Every array is read once (each attribute access builds a numpy view) and the state goes to
+    # FastHull as Python floats. Buoyancy is the fluid's reaction to gravity: like the weights, it
+    # goes when gravity is off.
+    opt = m.opt
+    gravity = None if opt.disableflags & _GRAVITY_OFF else opt.gravity.tolist()
+    current = opt.wind.tolist()
     mujoco.mj_makeM(m, d)   # rebuild M from the CRB: the passive stage becomes idempotent
+    xmat, qvel, M, qfrc = d.xmat, d.qvel, d.M, d.qfrc_passive
     for veh in vehicles:
-        R = d.xmat[veh.body].reshape(3, 3)
+        R = xmat[veh.body].tolist()
         a = veh.dof
-        d.M[veh.m_index] += added_mass_block(R, veh.hydro.added_inertia).reshape(-1)[veh.flat]
+        M[veh.m_index] += veh.fast.block(R)
         dv = float(d.act[veh.engine_act]) if veh.engine_act >= 0 else 0.0
-        d.qfrc_passive[a:a + 6] += qfrc_free_joint(veh.hydro, R, d.qvel[a:a + 6], gravity, current,
-                                                   dv, veh.engine_position)
+        qfrc[a:a + 6] += veh.fast.qfrc(R, qvel[a:a + 6].tolist(), gravity, current, dv,
+                                       veh.engine_position)
     mujoco.mj_factorM(m, d)
     if d.nefc:
         mujoco.mj_projectConstraint(m, d)   # efc_AR with the new factor (dual solvers)
