@@ -36,37 +36,24 @@ from pathlib import Path
 import mujoco
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_passive import LOAD_C
 from bench_plugin import build, initial_state
 
 from movingmass.mujoco import plugin as _plugin
 
-DRIVER = r"""
-#include <stdio.h>
-#include <stdlib.h>
-#include <mujoco/mujoco.h>
-
+DRIVER = LOAD_C + r"""
 /* the counted region: callgrind --toggle-collect=run_steps */
 __attribute__((noinline)) void run_steps(const mjModel* m, mjData* d, int n) {
   for (int k = 0; k < n; k++) mj_step(m, d);
 }
 
 int main(int argc, char** argv) {
-  /* argv: plugin_lib model.mjb state.txt nstep wheel_plugin_dir; an .mjb names plugins by their
-     slot in the global table: register them in the order the Python bindings did */
-  mj_loadAllPluginLibraries(argv[5], NULL);
-  mj_loadPluginLibrary(argv[1]);
-  mjModel* m = mj_loadModel(argv[2], NULL);
-  if (!m) { fprintf(stderr, "cannot load %s\n", argv[2]); return 1; }
-  mjData* d = mj_makeData(m);
-  int spec = mjSTATE_FULLPHYSICS, n = mj_stateSize(m, spec);
-  mjtNum* s = malloc(sizeof(mjtNum) * n);
-  FILE* f = fopen(argv[3], "r");
-  for (int i = 0; i < n; i++) if (fscanf(f, "%lf", s + i) != 1) return 2;
-  for (int i = 0; i < m->nu; i++) if (fscanf(f, "%lf", d->ctrl + i) != 1) return 3;
-  fclose(f);
-  mj_setState(m, d, s, spec);
+  /* argv: plugin_lib model.mjb state.txt nstep wheel_plugin_dir */
+  mjModel* m;
+  mjData* d;
+  mjtNum* s = load(argv[1], argv[2], argv[3], argv[5], &m, &d);
   mj_step(m, d);  /* warm: first-call work outside the counted region */
-  mj_setState(m, d, s, spec);
+  mj_setState(m, d, s, mjSTATE_FULLPHYSICS);
   run_steps(m, d, atoi(argv[4]));
   printf("%d\n", d->ncon);
   mj_deleteData(d); mj_deleteModel(m); free(s);

@@ -33,33 +33,50 @@ from bench_plugin import build, initial_state
 
 from movingmass.mujoco import plugin as _plugin
 
-DRIVER = r"""
+# The drivers' common part: register the plugins, load the model and set the state. An .mjb names
+# plugins by their slot in the global table, so they are registered in the order the Python
+# bindings did: the wheel's own plugin directory first (at import mujoco), then ours.
+LOAD_C = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 #include <mujoco/mujoco.h>
+
+/* plugin_lib, model.mjb, state.txt (full physics state, then ctrl), the wheel's plugin dir; the
+   state is set in *pd and returned (malloc'ed); exits on a bad file */
+static mjtNum* load(const char* lib, const char* mjb, const char* txt, const char* wheel,
+                    mjModel** pm, mjData** pd) {
+  mj_loadAllPluginLibraries(wheel, NULL);
+  mj_loadPluginLibrary(lib);
+  mjModel* m = mj_loadModel(mjb, NULL);
+  if (!m) { fprintf(stderr, "cannot load %s\n", mjb); exit(1); }
+  mjData* d = mj_makeData(m);
+  int spec = mjSTATE_FULLPHYSICS, n = mj_stateSize(m, spec);
+  mjtNum* s = malloc(sizeof(mjtNum) * n);
+  FILE* f = fopen(txt, "r");
+  for (int i = 0; i < n; i++) if (fscanf(f, "%lf", s + i) != 1) exit(2);
+  for (int i = 0; i < m->nu; i++) if (fscanf(f, "%lf", d->ctrl + i) != 1) exit(3);
+  fclose(f);
+  mj_setState(m, d, s, spec);
+  *pm = m;
+  *pd = d;
+  return s;
+}
+"""
+
+DRIVER = LOAD_C + r"""
+#include <time.h>
 
 static double now(void) {
   struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
 int main(int argc, char** argv) {
-  /* argv: plugin_lib model.mjb state.txt calls repeat wheel_plugin_dir; an .mjb names plugins by
-     their slot in the global table, so register them in the order the Python bindings did:
-     the wheel's own plugin directory first (at import mujoco), then ours */
-  mj_loadAllPluginLibraries(argv[6], NULL);
-  mj_loadPluginLibrary(argv[1]);
-  mjModel* m = mj_loadModel(argv[2], NULL);
-  if (!m) { fprintf(stderr, "cannot load %s\n", argv[2]); return 1; }
-  mjData* d = mj_makeData(m);
-  int spec = mjSTATE_FULLPHYSICS, n = mj_stateSize(m, spec);
-  mjtNum* s = malloc(sizeof(mjtNum) * n);
-  FILE* f = fopen(argv[3], "r");
-  for (int i = 0; i < n; i++) if (fscanf(f, "%lf", s + i) != 1) return 2;
-  for (int i = 0; i < m->nu; i++) if (fscanf(f, "%lf", d->ctrl + i) != 1) return 3;
-  fclose(f);
-  mj_setState(m, d, s, spec);
+  /* argv: plugin_lib model.mjb state.txt calls repeat wheel_plugin_dir */
+  mjModel* m;
+  mjData* d;
+  mjtNum* s = load(argv[1], argv[2], argv[3], argv[6], &m, &d);
+  int spec = mjSTATE_FULLPHYSICS;
   mj_forward(m, d);
   long calls = atol(argv[4]); int repeat = atoi(argv[5]);
   double best_p = 1e30, best_m = 1e30, best_s = 1e30;
