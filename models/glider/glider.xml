@@ -21,8 +21,13 @@
 <mujoco model="glider">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- RK4 at 1 ms (the project's validated step); MuJoCo's own fluid model off. -->
-  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0"/>
+  <!-- RK4 at 1 ms (the project's validated step); MuJoCo's own fluid model off. Contacts off:
+       every geom is drawn only (contype = conaffinity = 0), so nothing, not even the scene's
+       seabed, can touch it, and MuJoCo's collision stage would otherwise cost ~8 % of every
+       step finding that out. -->
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0">
+    <flag contact="disable"/>
+  </option>
 
   <extension>
     <plugin plugin="movingmass.hydrodynamics">

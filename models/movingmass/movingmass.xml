@@ -16,8 +16,13 @@
   <compiler angle="radian" autolimits="true"/>
 
   <!-- RK4 at 1 ms: the step the cross-validation uses (docs/validation.md). MuJoCo's own fluid
-       model stays off (density = viscosity = 0); gravity is g = 9.81 m/s^2 down. -->
-  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0"/>
+       model stays off (density = viscosity = 0); gravity is g = 9.81 m/s^2 down. Contacts are
+       off: the vehicle alone has nothing to touch (its geoms are one body), and MuJoCo's
+       collision stage would otherwise cost ~8 % of every step finding that out; scene.xml
+       turns them on for the hull against the seabed. -->
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0">
+    <flag contact="disable"/>
+  </option>
 
   <extension>
     <!-- Hydrodynamics of the hull: seawater, the ellipsoid's displaced volume and centre of

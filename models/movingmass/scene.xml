@@ -6,6 +6,11 @@
 <mujoco model="movingmass scene">
   <include file="movingmass.xml"/>
 
+  <!-- The hull (the only colliding geom of the vehicle) can land on the seabed: contacts on. -->
+  <option>
+    <flag contact="enable"/>
+  </option>
+
   <statistic center="0 0 -1" extent="3" meansize="0.15"/>
 
   <visual>
