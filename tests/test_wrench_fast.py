@@ -74,11 +74,13 @@ def test_fast_path_equals_readable_wrench_to_round_off(case):
 
 def test_block_is_cached_for_the_last_orientation_only():
     rng = np.random.default_rng(4)
-    h = hull(rng, full=True, damping=False, lift=False)
+    h = hull(rng, full=False, damping=False, lift=False)
     fast = FastHull(h)
     R1, R2 = (rotation(rng).reshape(-1).tolist() for _ in range(2))
-    b1 = fast.block(R1)
-    assert fast.block(list(R1)) is b1                 # same orientation: the cached entries
+    b1 = fast.block(R1).copy()
+    assert np.array_equal(fast.block(list(R1)), b1)   # same orientation: the cached entries
+    fast._key = None
+    np.testing.assert_array_equal(fast.block(R1), b1)  # recomputed: the same numbers
     b2 = fast.block(R2)
     want = wrench.added_mass_block(np.reshape(R2, (3, 3)), h.added_inertia).reshape(-1)[LOWER]
     np.testing.assert_allclose(b2, want, rtol=0, atol=ROUND_OFF * np.abs(want).max())

@@ -148,10 +148,11 @@ def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
     for veh in vehicles:
         R = xmat[veh.body].tolist()
         a = veh.dof
-        M[veh.m_index] += veh.fast.block(R)
+        fast = veh.fast
+        M[veh.m_index] += fast.block(R)
         dv = float(d.act[veh.engine_act]) if veh.engine_act >= 0 else 0.0
-        qfrc[a:a + 6] += veh.fast.qfrc(R, qvel[a:a + 6].tolist(), gravity, current, dv,
-                                       veh.engine_position)
+        qfrc[a:a + 6] += fast.qfrc(R, qvel[a:a + 6].tolist(), gravity, current, dv,
+                                   veh.engine_position)
     mujoco.mj_factorM(m, d)
     if d.nefc:
         mujoco.mj_projectConstraint(m, d)   # efc_AR with the new factor (dual solvers)

@@ -48,18 +48,20 @@ class FastHull:
     (``callback``'s m_index).
     """
 
-    __slots__ = ("h", "readable", "diagonal", "theta", "t11", "t12", "t22", "rho_v", "rho",
-                 "centre", "_key", "_block")
+    __slots__ = ("h", "readable", "diagonal", "differences", "theta", "t11", "t12", "t22",
+                 "rho_v", "rho", "centre", "_key", "_block", "_buf")
 
     def __init__(self, h: HydroDescription):
         self.h = h
         self.readable = not all(f.name in _KNOWN or _at_default(h, f)
                                 for f in dataclasses.fields(h))
         theta = np.asarray(h.added_inertia, dtype=float)
-        # a diagonal Theta (a hull in its principal axes about its centre: the paper's) needs 6
-        # of the 36 products of the impulse and 27 of the block's 72
+        # a diagonal Theta (a hull in its principal axes about its centre: the paper's) has its
+        # velocity terms in closed form (12 products instead of ~70) and needs 27 of the block's 72
         self.diagonal = not np.any(theta - np.diag(np.diag(theta)))
         self.theta = tuple(theta.reshape(-1).tolist())
+        a1, a2, a3, b1, b2, b3 = np.diag(theta).tolist()
+        self.differences = (a2 - a3, a3 - a1, a1 - a2, b2 - b3, b3 - b1, b1 - b2)
         self.t11 = tuple(theta[i, j] for i in range(3) for j in range(i + 1))  # lower, row by row
         self.t12 = tuple(tuple(theta[i, 3:6].tolist()) for i in range(3))
         self.t22 = tuple(tuple(theta[3 + i, 3:6].tolist()) for i in range(3))
@@ -68,26 +70,28 @@ class FastHull:
         self.centre = tuple(float(x) for x in h.centre)
         self._key = None      # the orientation (9 floats) the cached block is for
         self._block = None    # its 21 entries, (21,) array
+        t = self.t11          # diagonal Theta: the entries after A_lin,lin never change
+        self._buf = np.array([0.0] * 6 + [0.0, 0.0, 0.0, t[0], 0.0, 0.0, 0.0, t[1], t[2],
+                                          0.0, 0.0, 0.0, t[3], t[4], t[5]])
 
     def block(self, R: list) -> np.ndarray:
         """The 21 stored entries of A = J^T Theta J at orientation R (9 floats), in the order of
         M's stored lower triangle: A_lin,lin = R T22 R^T, A_ang,lin = T12 R^T, A_ang,ang = T11
-        (as wrench.added_mass_block). Cached for the last R."""
+        (as wrench.added_mass_block). Cached for the last R; the array is valid until the next
+        call (a diagonal Theta's is one buffer, rewritten)."""
         if R == self._key:
             return self._block
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
-        if self.diagonal:  # R diag(a, b, c) R^T: (i, j) = sum_q t_q R_iq R_jq; T12 = 0
-            a, b, c = self.t22[0][0], self.t22[1][1], self.t22[2][2]
-            x0, x1, x2 = a * r0, b * r1, c * r2
-            y0, y1, y2 = a * r3, b * r4, c * r5
-            z0, z1, z2 = a * r6, b * r7, c * r8
-            out = [x0 * r0 + x1 * r1 + x2 * r2,
-                   y0 * r0 + y1 * r1 + y2 * r2, y0 * r3 + y1 * r4 + y2 * r5,
-                   z0 * r0 + z1 * r1 + z2 * r2, z0 * r3 + z1 * r4 + z2 * r5,
-                   z0 * r6 + z1 * r7 + z2 * r8,
-                   0.0, 0.0, 0.0, self.t11[0],
-                   0.0, 0.0, 0.0, self.t11[1], self.t11[2],
-                   0.0, 0.0, 0.0, self.t11[3], self.t11[4], self.t11[5]]
+        if self.diagonal:
+            # R diag(B1, B2, B3) R^T = B1 I + (B2 - B1) c2 c2^T + (B3 - B1) c3 c3^T, c_k the columns
+            # (r1, r4, r7), (r2, r5, r8) of R (R R^T = I); T12 = 0 and T11 are the constant tail
+            b1, d2, d3 = self.t22[0][0], self.t22[1][1] - self.t22[0][0], self.t22[2][2] - self.t22[0][0]
+            x1, x4, x7, y2, y5, y8 = d2 * r1, d2 * r4, d2 * r7, d3 * r2, d3 * r5, d3 * r8
+            buf = self._buf
+            buf[:6] = (b1 + x1 * r1 + y2 * r2, x4 * r1 + y5 * r2, b1 + x4 * r4 + y5 * r5,
+                       x7 * r1 + y8 * r2, x7 * r4 + y8 * r5, b1 + x7 * r7 + y8 * r8)
+            self._key, self._block = R, buf
+            return buf
         else:
             # S = T22 R^T: (i, j) = row i of T22 . row j of R
             (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = self.t22
@@ -124,25 +128,31 @@ class FastHull:
         u0 = r0 * vx + r3 * vy + r6 * vz           # v_r = R^T (v_w - c)
         u1 = r1 * vx + r4 * vy + r7 * vz
         u2 = r2 * vx + r5 * vy + r8 * vz
-        w0, w1, w2 = o1 * u2 - o2 * u1, o2 * u0 - o0 * u2, o0 * u1 - o1 * u0   # Omega x v_r
-        # impulse (Pi_f, P_f) = Theta xi_r and jdot = Theta (0, Omega x v_r)
-        t = self.theta
         if self.diagonal:
-            p0, p1, p2, q0, q1, q2 = t[0] * o0, t[7] * o1, t[14] * o2, t[21] * u0, t[28] * u1, t[35] * u2
-            j0 = j1 = j2 = 0.0
-            j3, j4, j5 = t[21] * w0, t[28] * w1, t[35] * w2
+            # Theta = diag(A1, A2, A3, B1, B2, B3): the same terms in closed form, e.g.
+            # tau_1 = (A2 - A3) Om_2 Om_3 + (B2 - B3) v_2 v_3, f_1 = (B2 - B1) v_2 Om_3 + (B1 - B3) v_3 Om_2
+            a23, a31, a12, b23, b31, b12 = self.differences
+            tau0 = a23 * o1 * o2 + b23 * u1 * u2
+            tau1 = a31 * o2 * o0 + b31 * u2 * u0
+            tau2 = a12 * o0 * o1 + b12 * u0 * u1
+            f0 = -b12 * u1 * o2 - b31 * u2 * o1
+            f1 = -b23 * u2 * o0 - b12 * u0 * o2
+            f2 = -b31 * u0 * o1 - b23 * u1 * o0
         else:
+            w0, w1, w2 = o1 * u2 - o2 * u1, o2 * u0 - o0 * u2, o0 * u1 - o1 * u0   # Omega x v_r
+            # impulse (Pi_f, P_f) = Theta xi_r and jdot = Theta (0, Omega x v_r)
+            t = self.theta
             p0, p1, p2, q0, q1, q2 = (t[k] * o0 + t[k + 1] * o1 + t[k + 2] * o2 + t[k + 3] * u0
                                       + t[k + 4] * u1 + t[k + 5] * u2 for k in range(0, 36, 6))
             j0, j1, j2, j3, j4, j5 = (t[k + 3] * w0 + t[k + 4] * w1 + t[k + 5] * w2
                                       for k in range(0, 36, 6))
-        # tau = Pi_f x Omega + P_f x v_r + jdot_ang;  f = P_f x Omega + jdot_lin
-        tau0 = p1 * o2 - p2 * o1 + q1 * u2 - q2 * u1 + j0
-        tau1 = p2 * o0 - p0 * o2 + q2 * u0 - q0 * u2 + j1
-        tau2 = p0 * o1 - p1 * o0 + q0 * u1 - q1 * u0 + j2
-        f0 = q1 * o2 - q2 * o1 + j3
-        f1 = q2 * o0 - q0 * o2 + j4
-        f2 = q0 * o1 - q1 * o0 + j5
+            # tau = Pi_f x Omega + P_f x v_r + jdot_ang;  f = P_f x Omega + jdot_lin
+            tau0 = p1 * o2 - p2 * o1 + q1 * u2 - q2 * u1 + j0
+            tau1 = p2 * o0 - p0 * o2 + q2 * u0 - q0 * u2 + j1
+            tau2 = p0 * o1 - p1 * o0 + q0 * u1 - q1 * u0 + j2
+            f0 = q1 * o2 - q2 * o1 + j3
+            f1 = q2 * o0 - q0 * o2 + j4
+            f2 = q0 * o1 - q1 * o0 + j5
         if h.has_damping or h.has_lift_drag:
             om, vr = np.array((o0, o1, o2)), np.array((u0, u1, u2))
             extra = []
