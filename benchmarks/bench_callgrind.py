@@ -19,6 +19,8 @@ Models: bare, bare_engine, plugin, all_terms (slides unlimited: no constraint ro
 --scenes the tasks' scenes (scene=True: the seabed 30 m below, slider limits on), bare and
 plugin, where no contact is possible: the collision share there is target 6 of issue 19.
 
+--library counts with another build of the plugin (the models are the same: a before/after).
+
 Command (docs/benchmarks.md): PYTHONPATH=src python benchmarks/bench_callgrind.py --scenes
 """
 
@@ -83,14 +85,17 @@ def compile_driver(tmp: Path, mj: Path) -> Path:
     return exe
 
 
-def count(exe: Path, tmp: Path, mj: Path, name: str, m: mujoco.MjModel, nstep: int) -> dict:
-    """Inclusive Ir per step of FUNCTIONS in nstep mj_step calls of model m."""
+def count(exe: Path, tmp: Path, mj: Path, name: str, m: mujoco.MjModel, nstep: int,
+          library: Path | None = None) -> dict:
+    """Inclusive Ir per step of FUNCTIONS in nstep mj_step calls of model m (the plugin from
+    ``library``, default the package's)."""
     state, ctrl = initial_state(m)
     mjb, txt, out = tmp / f"{name}.mjb", tmp / f"{name}.txt", tmp / f"{name}.cg"
     mujoco.mj_saveModel(m, str(mjb))
     txt.write_text(" ".join(repr(float(x)) for x in [*state, *ctrl]))
     run = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-                          "--toggle-collect=run_steps", str(exe), str(_plugin.library_path()),
+                          "--toggle-collect=run_steps", str(exe),
+                          str(library or _plugin.library_path()),
                           str(mjb), str(txt), str(nstep), str(mj / "plugin")],
                          check=True, capture_output=True, text=True)
     ncon = int(run.stdout.split()[-1])
@@ -109,6 +114,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--nstep", type=int, default=200, help="steps counted per model")
     ap.add_argument("--scenes", action="store_true", help="also the tasks' scenes (collision)")
+    ap.add_argument("--library", type=Path, default=None,
+                    help="count with this build of the plugin library instead (e.g. an older "
+                         "commit's, for a before/after on the same models)")
     args = ap.parse_args(argv)
     if args.nstep < 1:
         ap.error("--nstep must be positive")
@@ -126,11 +134,13 @@ def main(argv=None) -> int:
         for integrator in INTEGRATORS:
             for backend in ("bare", "bare_engine", "plugin", "all_terms"):
                 rows[(integrator, backend)] = count(exe, tmp, mj, f"{backend}_{integrator}",
-                                                    build(backend, integrator), args.nstep)
+                                                    build(backend, integrator), args.nstep,
+                                                    args.library)
             if args.scenes:
                 for backend in ("scene_bare", "scene_plugin"):
                     rows[(integrator, backend)] = count(exe, tmp, mj, f"{backend}_{integrator}",
-                                                        build_scene(backend, integrator), args.nstep)
+                                                        build_scene(backend, integrator),
+                                                        args.nstep, args.library)
     print(f"\ncallgrind, instructions (Ir) per mj_step, {args.nstep} steps counted; ratios to "
           f"bare MuJoCo with the same integrator (all_terms also to bare_engine; scene_plugin to "
           f"scene_bare)\n")
