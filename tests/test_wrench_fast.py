@@ -103,3 +103,21 @@ def test_unknown_description_field_goes_to_the_readable_wrench():
     want = wrench.qfrc_free_joint(h, R, qvel, [0, 0, -9.81], [0.1, 0, 0])
     got = fast.qfrc(R.reshape(-1).tolist(), qvel.tolist(), [0, 0, -9.81], [0.1, 0, 0])
     np.testing.assert_array_equal(got, want)
+
+
+def test_water_column_goes_to_the_readable_wrench():
+    """A density profile or a compressibility (buoyancy by depth) is left to wrench.py, with the
+    body origin's position; at their defaults the hull stays on the fast path."""
+    rng = np.random.default_rng(6)
+    base = hull(rng, full=False, damping=False, lift=False)
+    fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    assert not FastHull(base).readable
+    h = HydroDescription(**dict(fields, density_profile=[[0.0, 1020.0], [200.0, 1030.0]],
+                                compressibility=3e-10))
+    fast = FastHull(h)
+    assert fast.readable
+    R, qvel, origin = rotation(rng), rng.normal(size=6), np.array([1.0, 2.0, -40.0])
+    want = wrench.qfrc_free_joint(h, R, qvel, [0, 0, -9.81], [0, 0, 0], 2e-4, [0, 0, 0.3], origin)
+    got = fast.qfrc(R.reshape(-1).tolist(), qvel.tolist(), [0, 0, -9.81], [0, 0, 0], 2e-4,
+                    [0, 0, 0.3], origin)
+    np.testing.assert_array_equal(got, want)

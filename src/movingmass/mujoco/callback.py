@@ -144,15 +144,17 @@ def _apply(m: mujoco.MjModel, d: mujoco.MjData, vehicles) -> None:
     gravity = None if opt.disableflags & _GRAVITY_OFF else opt.gravity.tolist()
     current = opt.wind.tolist()
     mujoco.mj_makeM(m, d)   # rebuild M from the CRB: the passive stage becomes idempotent
-    xmat, qvel, M, qfrc = d.xmat, d.qvel, d.M, d.qfrc_passive
+    xmat, xpos, qvel, M, qfrc = d.xmat, d.xpos, d.qvel, d.M, d.qfrc_passive
     for veh in vehicles:
         R = xmat[veh.body].tolist()
         a = veh.dof
         fast = veh.fast
         M[veh.m_index] += fast.block(R)
         dv = float(d.act[veh.engine_act]) if veh.engine_act >= 0 else 0.0
+        # the body origin's position only for a water column, which FastHull leaves to wrench.py
+        origin = xpos[veh.body] if fast.readable else None
         qfrc[a:a + 6] += fast.qfrc(R, qvel[a:a + 6].tolist(), gravity, current, dv,
-                                   veh.engine_position)
+                                   veh.engine_position, origin)
     mujoco.mj_factorM(m, d)
     if d.nefc:
         mujoco.mj_projectConstraint(m, d)   # efc_AR with the new factor (dual solvers)

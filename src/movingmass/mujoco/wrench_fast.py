@@ -115,13 +115,16 @@ class FastHull:
         return self._block
 
     def qfrc(self, R: list, qvel: list, gravity, current, engine_volume: float = 0.0,
-             engine_position=None) -> list:
+             engine_position=None, origin=None) -> list:
         """qfrc_passive (6 floats) on the free joint, as wrench.qfrc_free_joint with the same
-        arguments (R, qvel, gravity and current as float sequences; gravity None when off)."""
+        arguments (R, qvel, gravity and current as float sequences; gravity None when off).
+        origin (the body origin's world position) is read only on the readable path: a water
+        column (density_profile, compressibility) is one of the fields handed to wrench.py."""
         h = self.h
         if self.readable:
             return wrench.qfrc_free_joint(h, np.reshape(R, (3, 3)), np.asarray(qvel), gravity,
-                                          current, engine_volume, engine_position).tolist()
+                                          current, engine_volume, engine_position,
+                                          origin).tolist()
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
         vx, vy, vz = qvel[0] - current[0], qvel[1] - current[1], qvel[2] - current[2]
         o0, o1, o2 = qvel[3], qvel[4], qvel[5]
