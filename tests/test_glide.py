@@ -188,3 +188,56 @@ def test_linearized_glide_backs_the_model_readme():
     bare = ROGUE.with_(lift_drag={k: v for k, v in ROGUE.lift_drag.to_dict().items() if k not in lateral})
     ev = glide_eigenvalues(bare, steady_glide(bare, np.radians(-30.0), 0.30, 0.04), c.K, c.D)
     assert round(ev[0].real, 2) == 2.65 and ev[0].imag == 0
+
+
+# ----- a negative zero-angle lift (K_L0 < 0) ---------------------------------------------------------
+# ROGUE with K_L0 = -4 kg/m: the wing lifts nothing at alpha = -K_L0/K_L = 0.75 deg (a wing set at a
+# negative incidence, or cambered the other way, as the Seawing's K_L0 < 0). The closed forms hold
+# for either sign; the root solves must not refuse it.
+NEGATIVE = ROGUE.with_(lift_drag={**ROGUE.lift_drag.to_dict(), "K_L0": -4.0})
+
+
+@pytest.mark.parametrize("xi", [-70.0, -45.0, -30.0, -20.0, 20.0, 30.0, 45.0, 80.0])
+def test_negative_zero_angle_lift_glides_equal_the_closed_forms(xi):
+    """The root solve of the full field against Leonard & Graver's closed forms (which this vehicle
+    meets: r_g = 0, no damping or rate terms), to the 1e-10 of the K_L0 = 0 test above; and the
+    solve is a root of Case 1's field too (1e-12, as above)."""
+    a = closed_form_glide(NEGATIVE, np.radians(xi), 0.3, 0.04, check_engine=False)
+    b = steady_glide(NEGATIVE, np.radians(xi), 0.3, 0.04, check_engine=False)
+    for name in ("alpha", "pitch", "glide_angle", "speed", "net_buoyancy"):
+        assert abs(getattr(a, name) - getattr(b, name)) < 1e-10, name
+    np.testing.assert_allclose(b.mass_position, a.mass_position, rtol=0, atol=1e-10)
+    arr = NEGATIVE.arrays()
+    dy = case1_rhs(0.0, state_to_case1(b.state(), arr), arr, lambda t, s: b.control)
+    assert np.abs(dy[3:]).max() < 1e-12
+    # The lift balances across the path: D cos(xi) + L sin(xi) = 0, with L = (K_L0 + K_L alpha) V^2.
+    k = NEGATIVE.lift_drag.coefficients
+    lift, drag = k["K_L0"] + k["K_L"] * b.alpha, k["K_D0"] + k["K_D"] * b.alpha ** 2
+    assert abs(drag * np.cos(b.glide_angle) + lift * np.sin(b.glide_angle)) < 1e-9
+
+
+def test_negative_zero_angle_lift_steep_climb_flies_at_positive_alpha():
+    """A climb needs L < 0; with K_L0 < 0 a steep one gets it at a small alpha > 0 (here alpha =
+    (-K_L0 - D cot xi) / K_L > 0 for xi > 77 deg), which a search on alpha's dive-or-climb sign
+    alone misses. The inverse direction finds it and round-trips."""
+    g = steady_glide(NEGATIVE, np.radians(80.0), 0.3, 0.04, check_engine=False)
+    assert g.alpha > 0 and g.net_buoyancy < 0
+    back = glide_from_pitch(NEGATIVE, g.pitch, g.net_buoyancy, 0.04, check_engine=False)
+    assert abs(back.alpha - g.alpha) < 1e-12 and abs(back.speed - 0.3) < 1e-12
+
+
+def test_negative_zero_angle_lift_spiral_and_command(capsys, tmp_path):
+    from movingmass.analysis.glide import steady_spiral
+    g = steady_glide(NEGATIVE, np.radians(-30.0), 0.3, 0.04)
+    s = steady_spiral(NEGATIVE, [g.mass_position[0], 0.01, 0.04], g.engine_volume)
+    arr = NEGATIVE.arrays()
+    dy = case1_rhs(0.0, state_to_case1(s.state(), arr), arr, lambda t, st: s.control)
+    assert np.abs(dy[7:19]).max() < 1e-12 and s.turn_rate > 0   # a steady turn to starboard
+    # `movingmass glide` refused this vehicle ("steady glides need ... K_L0 >= 0"); now it solves it.
+    sc = json.loads(SCENARIO.read_text())
+    sc["vehicle"]["lift_drag"]["K_L0"] = -4.0
+    path = tmp_path / "negative.json"
+    path.write_text(json.dumps(sc))
+    rc = main(["glide", "--scenario", str(path), "--glide-angle", "-30", "--speed", "0.3", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0 and abs(json.loads(out)["alpha_deg"] - np.degrees(g.alpha)) < 1e-10

@@ -1,7 +1,7 @@
-"""Steady glides in the vertical plane (GLIDER.md section 4; Leonard & Graver 2001) and steady
-spirals (section 6; Zhang, Yu, Zhang & Zhang, Ocean Engineering 60, 2013).
+"""Steady glides in the vertical plane (docs/glider.md; Leonard & Graver 2001) and steady
+spirals (Zhang, Yu, Zhang & Zhang, Ocean Engineering 60, 2013).
 
-Conventions (GLIDER.md section 2): body axes e1 forward, e2 starboard, e3 down; the hull's
+Conventions (docs/glider.md, Conventions): body axes e1 forward, e2 starboard, e3 down; the hull's
 velocity relative to the water v = (v1, 0, v3), speed V = |v|, angle of attack
 alpha = atan2(v3, v1); pitch theta (nose up positive) and glide-path angle xi (climbing positive,
 a dive is negative) with theta = xi + alpha. In MuJoCo's z-up world the attitude of pitch theta
@@ -10,7 +10,7 @@ Gamma = R^T k = (-sin theta, 0, cos theta).
 
 Two ways to a glide, which agree to round-off (tests/test_glide.py):
 
-* :func:`closed_form_glide`: the formulas of GLIDER.md section 4 (alpha, m0, theta, r_p1 from
+* :func:`closed_form_glide`: Leonard & Graver's closed forms (alpha, m0, theta, r_p1 from
   xi, V and a chosen r_p3), valid for a hull with r_g = 0, the centre of buoyancy and the engine
   at the body origin, no damping and zero rate coefficients (what the closed forms assume);
 * :func:`steady_glide` / :func:`glide_from_pitch`: a root solve of the full reference vector
@@ -67,7 +67,7 @@ class NoSteadyGlide(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class SteadyGlide:
-    """A steady glide in the vertical plane. Angles [rad]; GLIDER.md's signs (a dive: xi, theta < 0)."""
+    """A steady glide in the vertical plane. Angles [rad]; docs/glider.md's signs (a dive: xi, theta < 0)."""
 
     glide_angle: float          # xi
     speed: float                # V [m/s]
@@ -124,9 +124,13 @@ def _coefficients(params: VehicleParams) -> dict:
         raise ValueError("vehicle.lift_drag is required for a steady glide (no lift or drag: it would "
                          "sink or rise vertically)")
     k = ld.coefficients
-    if not (k["K_L"] > 0 and k["K_D"] > 0 and k["K_D0"] >= 0 and k["K_L0"] >= 0):
-        raise ValueError(f"steady glides need K_L > 0, K_D > 0, K_D0 >= 0, K_L0 >= 0 (GLIDER.md "
-                         f"section 4), got K_L {k['K_L']}, K_D {k['K_D']}, K_D0 {k['K_D0']}, K_L0 {k['K_L0']}")
+    # K_L0 may have either sign (a cambered wing, or one set at a negative incidence, as the
+    # Seawing's): the closed forms hold for both, and the root solves start from them. These
+    # three are what a glide needs at all: lift that grows with alpha, drag that grows with it,
+    # and no thrust at alpha = 0.
+    if not (k["K_L"] > 0 and k["K_D"] > 0 and k["K_D0"] >= 0):
+        raise ValueError(f"steady glides need K_L > 0, K_D > 0, K_D0 >= 0 (docs/glider.md), "
+                         f"got K_L {k['K_L']}, K_D {k['K_D']}, K_D0 {k['K_D0']}")
     return k
 
 
@@ -134,14 +138,14 @@ def _check_plane_axes(params: VehicleParams) -> None:
     ld = params.lift_drag
     if not (np.allclose(ld.forward_axis, (1, 0, 0), atol=1e-12) and np.allclose(ld.down_axis, (0, 0, 1), atol=1e-12)):
         raise ValueError(f"steady glides are solved for lift_drag.forward_axis (1, 0, 0) and down_axis "
-                         f"(0, 0, 1) (GLIDER.md's e1, e3), got {ld.forward_axis.tolist()} and "
+                         f"(0, 0, 1) (docs/glider.md's e1, e3), got {ld.forward_axis.tolist()} and "
                          f"{ld.down_axis.tolist()}")
 
 
 def shallowest_glide_angles(params: VehicleParams) -> tuple[float, float]:
     """(xi_dive_max, xi_climb_min) [rad]: the shallowest dive (negative) and climb (positive).
 
-    The square root of GLIDER.md section 4 is real only where tan(xi) lies outside
+    The square root of Leonard & Graver's alpha(xi) is real only where tan(xi) lies outside
     2 (K_D/K_L) (K_L0/K_L -+ sqrt((K_L0/K_L)^2 + K_D0/K_D)); for K_L0 = 0 the bound is
     |xi| = atan(2 (K_D/K_L) sqrt(K_D0/K_D)) either way.
     """
@@ -172,7 +176,10 @@ def _check_speed(speed: float) -> float:
 
 
 def _alpha_of(k: dict, xi: float) -> float:
-    """GLIDER.md section 4's alpha(xi) (the '-1 + sqrt' branch, small |alpha|); nan if too shallow."""
+    """Leonard & Graver's alpha(xi) (the '-1 + sqrt' branch, small |alpha|); nan if too shallow.
+
+    The root of K_D alpha^2 + K_L tan(xi) alpha + K_D0 + K_L0 tan(xi) = 0 (drag and lift balance
+    across the path), for either sign of K_L0."""
     cot = 1.0 / np.tan(xi)
     disc = 1.0 - 4.0 * k["K_D"] / k["K_L"] ** 2 * cot * (k["K_D0"] * cot + k["K_L0"])
     if disc < 0:   # shallower than the bound: no glide (nan, so no root is found there)
@@ -216,7 +223,7 @@ def _glide(params, xi, speed, alpha, m0, r_p, check_engine=True) -> SteadyGlide:
 # ----- (a) the closed forms -----------------------------------------------------------------------
 def closed_form_glide(params: VehicleParams, glide_angle: float, speed: float, mass_z: float = 0.0,
                       check_engine: bool = True) -> SteadyGlide:
-    """GLIDER.md section 4: the glide of angle xi [rad] at speed V [m/s] with r_p3 = mass_z [m].
+    """Leonard & Graver's closed forms: the glide of angle xi [rad] at speed V [m/s] with r_p3 = mass_z [m].
 
     Assumes what the closed forms assume (r_g = 0, CB and engine at the origin, no damping, no
     rate coefficients, diagonal added inertia): use :func:`steady_glide` for anything else.
@@ -303,18 +310,32 @@ def steady_glide(params: VehicleParams, glide_angle: float, speed: float, mass_z
 
 
 def _alpha_from_pitch(k: dict, theta: float, m0: float) -> float:
-    """The small-|alpha| root of alpha = alpha_closed(theta - alpha) (alpha of the sign of -m0)."""
+    """The smallest-|alpha| root of alpha = alpha_closed(theta - alpha).
+
+    Searched on both sides of alpha = 0: with K_L0 != 0 the small-|alpha| branch crosses zero (a
+    steep climb of a wing with K_L0 < 0 flies at alpha > 0: its lift K_L0 + K_L alpha must be
+    negative there, which alpha in (0, -K_L0 / K_L) gives), so the sign of -m0 does not fix it.
+    """
     sign = 1.0 if m0 > 0 else -1.0
     h = lambda a: _alpha_of(k, theta - a) - a
-    # xi = theta - alpha must stay a dive (m0 > 0) or a climb and steeper than the bound.
-    grid = sign * np.linspace(0.0, np.pi / 2 - 1e-9, 20001)
-    xs = theta - grid
-    ok = (np.abs(xs) < np.pi / 2) & (np.sign(xs) == -sign)
-    vals = np.array([h(a) if o else np.nan for a, o in zip(grid, ok)])
-    for i in range(len(grid) - 1):
-        if np.isfinite(vals[i]) and np.isfinite(vals[i + 1]) and vals[i] * vals[i + 1] <= 0:
-            return float(brentq(h, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
-    raise NoSteadyGlide("no angle of attack balances lift and drag at this pitch")
+    # xi = theta - alpha must stay a dive (m0 > 0) or a climb and steeper than the bound; the
+    # grid runs outwards from alpha = 0 on each side, so the first bracket is the smallest |alpha|.
+    best = None
+    for side in (1.0, -1.0):
+        grid = side * np.linspace(0.0, np.pi / 2 - 1e-9, 20001)
+        xs = theta - grid
+        ok = (np.abs(xs) < np.pi / 2) & (np.sign(xs) == -sign)
+        vals = np.array([h(a) if o else np.nan for a, o in zip(grid, ok)])
+        for i in range(len(grid) - 1):
+            if np.isfinite(vals[i]) and np.isfinite(vals[i + 1]) and vals[i] * vals[i + 1] <= 0:
+                root = float(brentq(h, min(grid[i], grid[i + 1]), max(grid[i], grid[i + 1]),
+                                    xtol=1e-15, rtol=1e-15))
+                if best is None or abs(root) < abs(best):
+                    best = root
+                break
+    if best is None:
+        raise NoSteadyGlide("no angle of attack balances lift and drag at this pitch")
+    return best
 
 
 def glide_from_pitch(params: VehicleParams, pitch: float, net_buoyancy: float, mass_z: float = 0.0,
@@ -537,7 +558,7 @@ _MAX_TURN = np.radians(10.0)
 
 @dataclasses.dataclass(frozen=True)
 class SteadySpiral:
-    """A steady spiral (a steady glide when it does not turn). Angles [rad], GLIDER.md's signs.
+    """A steady spiral (a steady glide when it does not turn). Angles [rad], docs/glider.md's signs.
 
     speed V [m/s]; alpha = atan2(v3, v1), beta = asin(v2 / V); pitch theta (nose up positive) and
     roll phi (starboard wing down positive), the ZYX Euler angles of the attitude (heading 0 at
@@ -659,7 +680,7 @@ def _check_spiral_inputs(params: VehicleParams, mass_position, engine_volume) ->
 
 
 def _planar_guess(params: VehicleParams, k: dict, m0: float, r1: float, r3: float) -> np.ndarray:
-    """x = (v1, 0, v3, 0, theta, 0) of the closed-form glide (GLIDER.md section 4) whose r_p1 is r1.
+    """x = (v1, 0, v3, 0, theta, 0) of the closed-form glide whose r_p1 is r1.
 
     Glide angles from the shallowest to 89 deg on the side m0 gives (heavy: a dive), on the
     small-|alpha| branch of Leonard & Graver; the crossing of r_p1(xi) nearest to the shallowest
@@ -687,7 +708,7 @@ def _planar_guess(params: VehicleParams, k: dict, m0: float, r1: float, r3: floa
         lo, hi = r1 + r1s.min(), r1 + r1s.max()
         raise NoSteadyGlide(f"no steady glide with net buoyancy m0 = {m0:.6g} kg and r_p3 = {r3:.6g} m has "
                             f"r_p1 = {r1:.6g} m: its glides between {np.degrees(xs[0]):+.4f} and +-89 deg "
-                            f"hold the mass at r_p1 in [{lo:.6g}, {hi:.6g}] m (GLIDER.md section 4)")
+                            f"hold the mass at r_p1 in [{lo:.6g}, {hi:.6g}] m")
     g = guesses[int(cross_at[0])]
     return np.array([g.velocity[0], 0.0, g.velocity[2], 0.0, g.pitch, 0.0])
 
