@@ -19,6 +19,10 @@
 
 #include "ellipsoid.h"
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define MMH_MAXNUM 36  // most numbers any attribute takes
 
 // Absolute bounds (SI). They keep every derived number and every force finite and normal:
@@ -37,13 +41,17 @@
 #define MMH_TINY 1e-150
 #define MMH_DEFAULT_GRAVITY 9.81  // |g| [m/s^2] for the check of rho V |g|
 #define MMH_AXIS_TOL 1e-9         // orthonormality of forward_axis and down_axis
+// Default ranges of Leonard & Graver's lift/drag form [rad]: 20 deg (past any published glide's
+// angle) to 40 deg (past stall), the same decimals as movingmass.params.ALPHA_RANGE/BETA_RANGE.
+#define MMH_RANGE_START 0.3490658503988659
+#define MMH_RANGE_END 0.6981317007977318
 
 static const char* const kAttributes[MMH_NATTRIBUTE] = {
   MMH_ATTR_DENSITY, MMH_ATTR_VOLUME, MMH_ATTR_CENTRE, MMH_ATTR_ADDED_INERTIA,
   MMH_ATTR_DAMPING_LINEAR, MMH_ATTR_DAMPING_QUADRATIC, MMH_ATTR_FORWARD_AXIS, MMH_ATTR_DOWN_AXIS,
   MMH_ATTR_K_D0, MMH_ATTR_K_D, MMH_ATTR_K_BETA, MMH_ATTR_K_L0, MMH_ATTR_K_L, MMH_ATTR_K_MR,
   MMH_ATTR_K_P, MMH_ATTR_K_M0, MMH_ATTR_K_M, MMH_ATTR_K_Q, MMH_ATTR_K_MY, MMH_ATTR_K_R,
-  MMH_ATTR_ENGINE,
+  MMH_ATTR_ALPHA_RANGE, MMH_ATTR_BETA_RANGE, MMH_ATTR_ENGINE,
 };
 
 // the lift/drag coefficient attributes, in mmhHydro.k order
@@ -445,6 +453,22 @@ static int configure_lift(const mjModel* m, int instance, mmhHydro* h, const cha
     }
     if (h->k[i] != 0) h->has_lift = 1;
   }
+  // alpha_range, beta_range: 0 <= start < end <= pi (alpha), pi/2 (beta)
+  static const mjtNum rdef[2] = {MMH_RANGE_START, MMH_RANGE_END};
+  const char* names[2] = {MMH_ATTR_ALPHA_RANGE, MMH_ATTR_BETA_RANGE};
+  const mjtNum top[2] = {M_PI, M_PI / 2};
+  for (int i = 0; i < 2; i++) {
+    mjtNum* r = h->ranges + 2 * i;
+    if (parse_fixed(m, instance, names[i], 2, rdef, 0, top[i], "rad", r, prefix, err, errsz)) {
+      return -1;
+    }
+    if (!(r[0] < r[1])) {
+      snprintf(err, errsz, "%s%s \"%g %g\": the start must be below the end (Leonard & "
+               "Graver's form up to the start, the full envelope from the end on)", prefix,
+               names[i], r[0], r[1]);
+      return -1;
+    }
+  }
   return 0;
 }
 
@@ -596,7 +620,19 @@ static void add_damping(mjtNum* qfrc, const mjtNum* R, const mmhHydro* h, const 
   add_body_wrench(qfrc, R, wr, wr + 3);
 }
 
-// Leonard & Graver's lift, drag, side force and moments in the current frame (alpha, beta)
+// Leonard & Graver's share of the lift/drag wrench at |x|: 1 up to start, 0 from end on, and
+// 1 - S(t) between, t = (|x| - start) / (end - start), S(t) = 35 t^4 - 84 t^5 + 70 t^6 - 20 t^7
+// (S and its first three derivatives continuous: the blend is C3)
+static mjtNum blend_weight(mjtNum x, mjtNum start, mjtNum end) {
+  mjtNum t = (fabs(x) - start) / (end - start);
+  if (t <= 0) return 1;
+  if (t >= 1) return 0;
+  return 1 - t * t * t * t * (35 + t * (-84 + t * (70 - 20 * t)));
+}
+
+// Lift, drag, side force and moments at every angle (docs/hydrodynamics.md section 7): Leonard &
+// Graver's form in the flow frame (alpha, beta) inside alpha_range/beta_range's starts, the
+// full-envelope form past their ends, a C3 blend between
 static void add_lift(mjtNum* qfrc, const mjtNum* R, const mmhHydro* h, const mjtNum xi[6]) {
   const mjtNum *f = h->axes, *s = h->axes + 3, *n = h->axes + 6, *k = h->k;
   const mjtNum* vr = xi + 3;
@@ -607,29 +643,46 @@ static void add_lift(mjtNum* qfrc, const mjtNum* R, const mmhHydro* h, const mjt
   mjtNum vfn = mju_sqrt(vf * vf + vn * vn);
   mjtNum alpha = atan2(vn, vf), beta = atan2(vs, vfn), v2 = speed * speed;
   mjtNum omf = mju_dot3(xi, f), oms = mju_dot3(xi, s), omn = mju_dot3(xi, n);
+  mjtNum w = blend_weight(alpha, h->ranges[0], h->ranges[1]) *
+             blend_weight(beta, h->ranges[2], h->ranges[3]);
+  mjtNum fb[3] = {0, 0, 0}, tb[3] = {0, 0, 0};  // (F_f, F_s, F_n), (T_f, T_s, T_n)
 
-  mjtNum drag = (k[MMH_K_D0] + k[MMH_K_D] * alpha * alpha) * v2;
-  mjtNum side = k[MMH_K_BETA] * beta * v2;
-  mjtNum lift = (k[MMH_K_L0] + k[MMH_K_L] * alpha) * v2;
-  mjtNum t1 = (k[MMH_K_MR] * beta + k[MMH_K_P] * omf) * v2;
-  mjtNum t2 = (k[MMH_K_M0] + k[MMH_K_M] * alpha + k[MMH_K_Q] * oms) * v2;
-  mjtNum t3 = (k[MMH_K_MY] * beta + k[MMH_K_R] * omn) * v2;
+  if (w > 0) {  // Leonard & Graver's
+    mjtNum drag = (k[MMH_K_D0] + k[MMH_K_D] * alpha * alpha) * v2;
+    mjtNum side = k[MMH_K_BETA] * beta * v2;
+    mjtNum lift = (k[MMH_K_L0] + k[MMH_K_L] * alpha) * v2;
+    mjtNum t1 = (k[MMH_K_MR] * beta + k[MMH_K_P] * omf) * v2;
+    mjtNum t2 = (k[MMH_K_M0] + k[MMH_K_M] * alpha + k[MMH_K_Q] * oms) * v2;
+    mjtNum t3 = (k[MMH_K_MY] * beta + k[MMH_K_R] * omn) * v2;
 
-  // cos and sin of alpha and beta from the velocity itself (no trigonometric calls)
-  mjtNum ca, sa, cb = vfn / speed, sbt = vs / speed;
-  if (vfn > 0) {
-    ca = vf / vfn;
-    sa = vn / vfn;
-  } else {  // v_r along +-s: alpha = atan2(+-0, +-0) is 0 or +-pi
-    ca = cos(alpha);
-    sa = sin(alpha);
+    // cos and sin of alpha and beta from the velocity itself (no trigonometric calls; w > 0
+    // means |beta| < pi/2, so vfn > 0)
+    mjtNum ca = vf / vfn, sa = vn / vfn, cb = vfn / speed, sbt = vs / speed;
+    mjtNum rbc[9] = {ca * cb, -ca * sbt, -sa,
+                     sbt, cb, 0,
+                     sa * cb, -sa * sbt, ca};
+    mjtNum fc[3] = {-drag, side, -lift}, tc[3] = {t1, t2, t3};
+    mju_mulMatVec3(fb, rbc, fc);
+    mju_mulMatVec3(tb, rbc, tc);
   }
-  mjtNum rbc[9] = {ca * cb, -ca * sbt, -sa,
-                   sbt, cb, 0,
-                   sa * cb, -sa * sbt, ca};
-  mjtNum fc[3] = {-drag, side, -lift}, tc[3] = {t1, t2, t3}, fb[3], tb[3];
-  mju_mulMatVec3(fb, rbc, fc);  // (F_f, F_s, F_n)
-  mju_mulMatVec3(tb, rbc, tc);  // (T_f, T_s, T_n)
+  if (w < 1) {  // the full envelope, polynomial in u = v_r / V (smooth at every angle), blended in
+    mjtNum uf = vf / speed, us = vs / speed, un = vn / speed;
+    mjtNum e2[3] = {-uf * us, 1 - us * us, -un * us};
+    mjtNum drag = k[MMH_K_D0] + k[MMH_K_D] * un * un;
+    mjtNum side = k[MMH_K_BETA] * us, lift = uf * (k[MMH_K_L0] + k[MMH_K_L] * un);
+    mjtNum roll = k[MMH_K_MR] * us, pitch = k[MMH_K_M0] * uf + k[MMH_K_M] * un;
+    mjtNum yaw = k[MMH_K_MY] * us;
+    mjtNum fe[3] = {-drag * uf + side * e2[0] + lift * un,
+                    -drag * us + side * e2[1],
+                    -drag * un + side * e2[2] - lift * uf};
+    mjtNum te[3] = {roll * uf + pitch * e2[0] - yaw * un + k[MMH_K_P] * omf,
+                    roll * us + pitch * e2[1] + k[MMH_K_Q] * oms,
+                    roll * un + pitch * e2[2] + yaw * uf + k[MMH_K_R] * omn};
+    for (int i = 0; i < 3; i++) {
+      fb[i] = w * fb[i] + (1 - w) * fe[i] * v2;
+      tb[i] = w * tb[i] + (1 - w) * te[i] * v2;
+    }
+  }
   mjtNum force[3], torque[3];
   mju_mulMatTVec3(force, h->axes, fb);  // F_f f + F_s s + F_n n (rows of axes are f, s, n)
   mju_mulMatTVec3(torque, h->axes, tb);

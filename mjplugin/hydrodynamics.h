@@ -35,9 +35,11 @@ extern "C" {
 #define MMH_ATTR_K_Q "K_q"                      // pitch damping per Omega_s [kg s]
 #define MMH_ATTR_K_MY "K_MY"                    // yaw moment per beta [kg]
 #define MMH_ATTR_K_R "K_r"                      // yaw damping per Omega_n [kg s]
+#define MMH_ATTR_ALPHA_RANGE "alpha_range"      // "alpha_s alpha_e" [rad], 0 <= s < e <= pi
+#define MMH_ATTR_BETA_RANGE "beta_range"        // "beta_s beta_e" [rad], 0 <= s < e <= pi/2
 #define MMH_ATTR_ENGINE "engine"                // buoyancy engine actuator name, "" = none
 #define MMH_AUTO "auto"                         // derive from the body's single ellipsoid geom
-#define MMH_NATTRIBUTE 21
+#define MMH_NATTRIBUTE 23
 
 // indices of the lift/drag coefficients in mmhHydro.k (the attribute order above)
 enum {
@@ -63,6 +65,8 @@ typedef struct mmhHydro_ {
   int has_lift;                     // some lift/drag coefficient is nonzero
   mjtNum axes[9];                   // rows f (forward), s = n x f (starboard), n (down), body frame
   mjtNum k[MMH_NK];                 // K_D0 ... K_r, SI
+  mjtNum ranges[4];                 // alpha_s, alpha_e, beta_s, beta_e [rad]: Leonard & Graver's
+                                    // form inside the starts, the full envelope past the ends
   int engine;        // buoyancy engine actuator id, -1: none
   int engine_act;    // its activation address in mjData.act (dV [m^3])
   int engine_site;   // its site (on the hull body; position = m->site_pos)

@@ -37,14 +37,16 @@ def _full():
     return HydroDescription(density=1025.0, volume=0.07, centre=[0.01, -0.02, 0.03],
                             added_inertia=a @ a.T, damping_linear=rng.uniform(0, 5, 6),
                             damping_quadratic=rng.uniform(0, 5, 6), forward_axis=f, down_axis=n,
-                            coefficients=rng.normal(size=len(COEFFICIENTS)), engine="pump")
+                            coefficients=rng.normal(size=len(COEFFICIENTS)), engine="pump",
+                            alpha_range=(0.2, 0.5), beta_range=(0.1, 0.9))
 
 
 def test_config_and_text_round_trip_exactly():
     h = _full()
     for back in (HydroDescription.from_config(h.config()), HydroDescription.from_text(h.text())):
         for field in ("density", "volume", "centre", "added_inertia", "damping_linear",
-                      "damping_quadratic", "forward_axis", "down_axis", "coefficients"):
+                      "damping_quadratic", "forward_axis", "down_axis", "coefficients",
+                      "alpha_range", "beta_range"):
             np.testing.assert_array_equal(getattr(back, field), getattr(h, field), err_msg=field)
         assert back.engine == "pump"
 
@@ -63,6 +65,11 @@ def test_config_and_text_round_trip_exactly():
     (dict(forward_axis=[0, 0, 1], down_axis=[0, 0.6, 0.8]), "must be orthogonal"),
     (dict(coefficients=[np.nan] + [0] * 11), "must be finite"),
     (dict(engine="a pump"), "engine must be an actuator name"),
+    (dict(alpha_range=(0.5, 0.3)), r"alpha_range must be \[start, end\] \[rad\] with 0 <= start < end <= pi,"),
+    (dict(alpha_range=(0.1, 3.2)), "alpha_range must be"),
+    (dict(beta_range=(-0.1, 0.3)), r"beta_range must be .* <= pi/2"),
+    (dict(beta_range=(0.3, 1.6)), "beta_range must be"),
+    (dict(beta_range=(0.3,)), "beta_range"),
     (dict(centre=[True, 0, 0]), None),
 ])
 def test_every_bad_value_is_refused_naming_the_attribute(change, message):

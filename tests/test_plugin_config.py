@@ -164,7 +164,18 @@ K_NAMES = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M",
            "K_r")
 
 
-def twin_lift(K, fax, nax, om, v):
+ALPHA_RANGE = (np.pi / 9, 2 * np.pi / 9)   # the plugin's default alpha_range, beta_range: 20, 40 deg
+BETA_RANGE = (np.pi / 9, 2 * np.pi / 9)
+
+
+def twin_weight(x, start, end):
+    """Leonard & Graver's share (docs/hydrodynamics.md section 7): 1, then 1 - (35 t^4 - 84 t^5 +
+    70 t^6 - 20 t^7), then 0, with t = (|x| - start) / (end - start)."""
+    t = min(max((abs(x) - start) / (end - start), 0.0), 1.0)
+    return 1 - (35 * t ** 4 - 84 * t ** 5 + 70 * t ** 6 - 20 * t ** 7)
+
+
+def twin_lift(K, fax, nax, om, v, alpha_range=ALPHA_RANGE, beta_range=BETA_RANGE):
     sax = np.cross(nax, fax)
     vf, vs, vn = v @ fax, v @ sax, v @ nax
     V = np.sqrt(vf ** 2 + vs ** 2 + vn ** 2)
@@ -172,19 +183,31 @@ def twin_lift(K, fax, nax, om, v):
         return np.zeros(3), np.zeros(3)
     a = np.arctan2(vn, vf)
     b = np.arcsin(np.clip(vs / V, -1, 1))
-    D = (K["K_D0"] + K["K_D"] * a ** 2) * V ** 2
-    SF = K["K_beta"] * b * V ** 2
-    L = (K["K_L0"] + K["K_L"] * a) * V ** 2
-    T1 = (K["K_MR"] * b + K["K_p"] * (om @ fax)) * V ** 2
-    T2 = (K["K_M0"] + K["K_M"] * a + K["K_q"] * (om @ sax)) * V ** 2
-    T3 = (K["K_MY"] * b + K["K_r"] * (om @ nax)) * V ** 2
     rbc = np.array([[np.cos(a) * np.cos(b), -np.cos(a) * np.sin(b), -np.sin(a)],
                     [np.sin(b), np.cos(b), 0.0],
                     [np.sin(a) * np.cos(b), -np.sin(a) * np.sin(b), np.cos(a)]])
+    rates = np.array([om @ fax, om @ sax, om @ nax])
+    # Leonard & Graver's
+    D = (K["K_D0"] + K["K_D"] * a ** 2) * V ** 2
+    SF = K["K_beta"] * b * V ** 2
+    L = (K["K_L0"] + K["K_L"] * a) * V ** 2
+    T1 = (K["K_MR"] * b + K["K_p"] * rates[0]) * V ** 2
+    T2 = (K["K_M0"] + K["K_M"] * a + K["K_q"] * rates[1]) * V ** 2
+    T3 = (K["K_MY"] * b + K["K_r"] * rates[2]) * V ** 2
     Fc = rbc @ np.array([-D, SF, -L])
     Tc = rbc @ np.array([T1, T2, T3])
+    # the full envelope, in the flow frame
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    D = (K["K_D0"] + K["K_D"] * sa ** 2 * cb ** 2) * V ** 2
+    SF = K["K_beta"] * sb * cb * V ** 2
+    L = cb ** 2 * ca * (K["K_L0"] + K["K_L"] * sa * cb) * V ** 2
+    T = [K["K_MR"] * sb * V ** 2, cb ** 2 * (K["K_M0"] * ca + K["K_M"] * sa) * V ** 2,
+         K["K_MY"] * sb * cb * V ** 2]
+    Fe = rbc @ np.array([-D, SF, -L])
+    Te = rbc @ np.array(T) + np.array([K["K_p"], K["K_q"], K["K_r"]]) * rates * V ** 2
+    w = twin_weight(a, *alpha_range) * twin_weight(b, *beta_range)
     basis = np.stack([fax, sax, nax])  # rows f, s, n
-    return basis.T @ Tc, basis.T @ Fc
+    return basis.T @ (w * Tc + (1 - w) * Te), basis.T @ (w * Fc + (1 - w) * Fe)
 
 
 def to_qfrc(R, tau, f):
@@ -367,6 +390,17 @@ BAD = {
     "K_r huge": (dict(K_r="1e300"), {}, r"K_r must be 1 finite number in \[-1e\+12, 1e\+12\]"),
     "K_beta two numbers": (dict(K_beta="1 2"), {}, "K_beta must be 1 finite number"),
     "K_MY not a number": (dict(K_MY="big"), {}, 'K_MY must be .* got "big"'),
+    # where Leonard & Graver's form holds
+    "alpha_range one number": (dict(alpha_range="0.3"), {}, r"alpha_range must be 2 finite numbers"),
+    "alpha_range past pi": (dict(alpha_range="0.3 3.2"), {},
+                            r"alpha_range must be 2 finite numbers in \[0, 3.14159\] \[rad\]"),
+    "alpha_range negative": (dict(alpha_range="-0.1 0.5"), {}, "alpha_range must be 2 finite"),
+    "alpha_range reversed": (dict(alpha_range="0.5 0.3"), {},
+                             'alpha_range "0.5 0.3": the start must be below the end'),
+    "alpha_range empty blend": (dict(alpha_range="0.5 0.5"), {}, "the start must be below the end"),
+    "beta_range past pi/2": (dict(beta_range="0.3 1.6"), {},
+                             r"beta_range must be 2 finite numbers in \[0, 1.5708\] \[rad\]"),
+    "beta_range nan": (dict(beta_range="nan 1"), {}, "beta_range must be 2 finite numbers"),
     # engine
     "engine unknown": (dict(engine="pump"), {}, 'engine "pump": no actuator of that name'),
     "engine with force": (dict(engine="engine"), dict(actuators=_engine(gainprm="1")),
@@ -522,6 +556,41 @@ def test_lift_is_zero_at_zero_relative_speed_and_beta_is_clamped():
         diff = a.qfrc_passive[:6] - b.qfrc_passive[:6]
         assert np.all(np.isfinite(a.qfrc_passive))
         np.testing.assert_allclose(diff, twin, rtol=0, atol=ROUND_OFF * max(1, np.abs(twin).max()))
+
+
+@pytest.mark.parametrize("ranges", [((0.1, 0.3), (0.2, 0.5)), ((0.0, np.pi), (0.0, np.pi / 2)),
+                                    ((2.0, 3.0), (1.0, 1.5))])
+def test_lift_at_every_angle_matches_its_twin_in_each_zone(ranges):
+    """Configured ranges, velocities picked in each zone: Leonard & Graver's (|alpha| and |beta|
+    below the starts), the blend, the full envelope (past an end), flow from behind (|alpha| near
+    pi, either side of the cut), and purely sideways flow (beta = +-pi/2, alpha undefined)."""
+    rng = np.random.default_rng(21)
+    (a0, a1), (b0, b1) = ranges
+    cfg = dict(TODAY, alpha_range=_num(ranges[0]), beta_range=_num(ranges[1]))
+    errors = []
+    for trial in range(40):
+        K = random_lift(rng)
+        fax, nax = random_axes(rng)
+        extra = dict(forward_axis=_num(fax), down_axis=_num(nax), **{k: repr(v) for k, v in K.items()})
+        m_with, m_without = _pair(dict(cfg, **extra), TODAY)
+        sax = np.cross(nax, fax)
+        zone = trial % 5
+        if zone == 4:
+            a, b = rng.uniform(-np.pi, np.pi), np.pi / 2 * rng.choice([-1, 1])
+        else:
+            lo_hi = [(0, a0), (a0, a1), (a1, np.pi), (np.pi - 1e-9, np.pi)][zone]
+            a = rng.uniform(*lo_hi) * rng.choice([-1, 1])
+            b = rng.uniform(*[(0, b0), (b0, b1), (0, np.pi / 2), (0, b0)][zone]) * rng.choice([-1, 1])
+        V = rng.uniform(0.1, 2.0)
+        v_body = V * (np.cos(a) * np.cos(b) * fax + np.sin(b) * sax + np.sin(a) * np.cos(b) * nax)
+        om = rng.normal(size=3)
+        state = (np.r_[0, 0, 0, 1, 0, 0, 0, np.zeros(m_with.nq - 7)], np.r_[v_body, om, np.zeros(m_with.nv - 6)],
+                 np.zeros(m_with.na))
+        x, y = _passive(m_with, state, np.zeros(3)), _passive(m_without, state, np.zeros(3))
+        twin = to_qfrc(np.eye(3), *twin_lift(K, fax, nax, om, v_body, ranges[0], ranges[1]))
+        _check(x.qfrc_passive[:6] - y.qfrc_passive[:6], twin,
+               max(np.abs(x.qfrc_passive).max(), np.abs(y.qfrc_passive).max()), "lift zones", errors)
+    print(f"lift zones: max relative error {max(errors):.2e}")
 
 
 def test_engine_follows_the_gravity_flag():

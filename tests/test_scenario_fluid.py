@@ -64,6 +64,10 @@ def test_both_models_agree_on_a_scenario_with_every_term():
     ({"vehicle": {"damping": {"linear": [-1, 0, 0, 0, 0, 0]}}}, "vehicle.damping.linear"),
     ({"vehicle": {"lift_drag": {"forward_axis": [1, 1, 0]}}}, "vehicle.lift_drag.forward_axis"),
     ({"vehicle": {"lift_drag": {"forward_axis": [0, 0, 1], "down_axis": [0, 0.6, 0.8]}}}, "orthogonal"),
+    ({"vehicle": {"lift_drag": {"alpha_range": [0.4, 0.2]}}}, r"vehicle.lift_drag.alpha_range must be \[start, end\]"),
+    ({"vehicle": {"lift_drag": {"alpha_range": [0.4, 4.0]}}}, "vehicle.lift_drag.alpha_range"),
+    ({"vehicle": {"lift_drag": {"beta_range": [0.2, 2.0]}}}, r"vehicle.lift_drag.beta_range .* <= pi/2"),
+    ({"vehicle": {"lift_drag": {"beta_range": [0.2]}}}, "vehicle.lift_drag.beta_range"),
     ({"vehicle": {"buoyancy_engine": {**ENGINE, "volume_range": [1e-3, -1e-3]}}}, "volume_range"),
     ({"vehicle": {"hull_mass": float("nan")}}, "vehicle.hull_mass"),
 ])

@@ -7,6 +7,7 @@ coordinate origin (the centre of buoyancy unless ``hull_centre`` moves the hull 
 from __future__ import annotations
 
 import dataclasses
+import math
 from functools import cached_property
 from typing import NamedTuple
 
@@ -18,7 +19,8 @@ from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inerti
 from movingmass.errors import short
 
 __all__ = ["VehicleParams", "DynamicsArrays", "stack_arrays", "solid_ellipsoid_inertia", "Damping",
-           "LiftDrag", "BuoyancyEngine", "LIFT_DRAG_COEFFICIENTS"]
+           "LiftDrag", "BuoyancyEngine", "LIFT_DRAG_COEFFICIENTS",
+           "ALPHA_RANGE", "BETA_RANGE"]
 
 
 def solid_ellipsoid_inertia(semi_axes, mass: float) -> np.ndarray:
@@ -156,24 +158,47 @@ class Damping:
         return {"linear": self.linear.tolist(), "quadratic": self.quadratic.tolist()}
 
 
-# GLIDER.md section 3, in this order in DynamicsArrays.lift_coeffs.
+# Leonard & Graver's coefficients (docs/hydrodynamics.md section 7), in this order in
+# DynamicsArrays.lift_coeffs.
 LIFT_DRAG_COEFFICIENTS = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                           "K_MY", "K_r")
+# Where Leonard & Graver's form holds and where the full-envelope form takes over [rad]:
+# (alpha_s, alpha_e): Leonard & Graver's for |alpha| <= alpha_s, the full-envelope form for
+# |alpha| >= alpha_e, a C3 blend between; beta likewise (docs/hydrodynamics.md section 7). 20 deg:
+# past any published glide's or spiral's angle (ROGUE's <= 4 deg, Seawing's 1.3 deg), where the
+# linear lift of these fits is still the model; 40 deg: past stall for any glider wing.
+ALPHA_RANGE = (0.3490658503988659, 0.6981317007977318)   # (20 deg, 40 deg)
+BETA_RANGE = (0.3490658503988659, 0.6981317007977318)
+
+
+def _angle_range(name: str, value, top: float) -> np.ndarray:
+    """(start, end) [rad] with 0 <= start < end <= top (pi for alpha, pi/2 for beta)."""
+    r = _vector(name, value, (2,))
+    if not 0.0 <= r[0] < r[1] <= top:
+        bound = "pi" if top == math.pi else "pi/2"
+        raise ValueError(f"{name} must be [start, end] [rad] with 0 <= start < end <= {bound}, "
+                         f"got {r.tolist()}")
+    return r
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class LiftDrag:
-    """Lift, drag, side force and moments of GLIDER.md section 3 (Leonard & Graver's model).
+    """Lift, drag, side force and moments (docs/hydrodynamics.md section 7).
 
     forward_axis f, down_axis n: orthonormal body-frame unit vectors (default e1, e3); the
     starboard axis is s = n x f. coefficients: LIFT_DRAG_COEFFICIENTS -> value (missing: 0) in
-    GLIDER.md's units (K_D0, K_L0, K_beta [kg/m], K_D [kg/(m rad^2)], K_L [kg/(m rad)], moments
-    [kg] or [kg/rad], rate terms [kg s/rad]).
+    Leonard & Graver's units (K_D0, K_L0, K_beta [kg/m], K_D [kg/(m rad^2)], K_L [kg/(m rad)],
+    moments [kg] or [kg/rad], rate terms [kg s/rad]). alpha_range, beta_range (2,) [rad]: Leonard
+    & Graver's form for |alpha| <= alpha_range[0] and |beta| <= beta_range[0], the full-envelope
+    form beyond alpha_range[1] or beta_range[1], blended between (default :data:`ALPHA_RANGE`,
+    :data:`BETA_RANGE`); 0 <= start < end <= pi (alpha), pi/2 (beta).
     """
 
     forward_axis: np.ndarray
     down_axis: np.ndarray
     coefficients: dict
+    alpha_range: np.ndarray = ALPHA_RANGE
+    beta_range: np.ndarray = BETA_RANGE
 
     @property
     def starboard_axis(self) -> np.ndarray:
@@ -183,7 +208,8 @@ class LiftDrag:
     def parse(cls, name: str, value) -> "LiftDrag":
         if isinstance(value, LiftDrag):
             value = value.to_dict()
-        d = _options(name, value, ("forward_axis", "down_axis") + LIFT_DRAG_COEFFICIENTS)
+        d = _options(name, value, ("forward_axis", "down_axis", "alpha_range", "beta_range")
+                     + LIFT_DRAG_COEFFICIENTS)
         f = _vector(f"{name}.forward_axis", d.get("forward_axis", (1.0, 0.0, 0.0)), (3,))
         n = _vector(f"{name}.down_axis", d.get("down_axis", (0.0, 0.0, 1.0)), (3,))
         for key, axis in (("forward_axis", f), ("down_axis", n)):
@@ -194,11 +220,14 @@ class LiftDrag:
             raise ValueError(f"{name}.down_axis must be orthogonal to forward_axis (|f.n| <= 1e-9), "
                              f"got f.n = {float(f @ n):.3g}")
         coeffs = {k: _number(f"{name}.{k}", d.get(k, 0.0)) for k in LIFT_DRAG_COEFFICIENTS}
-        return cls(f, n, coeffs)
+        alpha = _angle_range(f"{name}.alpha_range", d.get("alpha_range", ALPHA_RANGE), math.pi)
+        beta = _angle_range(f"{name}.beta_range", d.get("beta_range", BETA_RANGE), math.pi / 2)
+        return cls(f, n, coeffs, alpha, beta)
 
     def to_dict(self) -> dict:
         return {"forward_axis": self.forward_axis.tolist(), "down_axis": self.down_axis.tolist(),
-                **self.coefficients}
+                **self.coefficients, "alpha_range": np.asarray(self.alpha_range).tolist(),
+                "beta_range": np.asarray(self.beta_range).tolist()}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -446,6 +475,8 @@ class VehicleParams:
                 else np.eye(3))
         coeffs = (np.array([ld.coefficients[k] for k in LIFT_DRAG_COEFFICIENTS]) if ld is not None
                   else np.zeros(len(LIFT_DRAG_COEFFICIENTS)))
+        ranges = np.concatenate([ld.alpha_range, ld.beta_range] if ld is not None
+                                else [ALPHA_RANGE, BETA_RANGE])
         return DynamicsArrays(
             M1=self.M1, M1_inv=np.linalg.inv(self.M1), J_b=self.J_b, theta=self.theta,
             hull_mass=np.float64(self.hull_mass), moving_mass=np.float64(self.moving_mass),
@@ -454,7 +485,7 @@ class VehicleParams:
             net_buoyancy=np.float64(self.net_buoyancy), fluid_density=np.float64(self.fluid_density),
             damping_linear=np.zeros(6) if d is None else np.array(d.linear),
             damping_quadratic=np.zeros(6) if d is None else np.array(d.quadratic),
-            lift_axes=axes, lift_coeffs=coeffs,
+            lift_axes=axes, lift_coeffs=coeffs, lift_ranges=ranges,
             engine_position=np.zeros(3) if e is None else np.array(e.position),
             engine_range=np.zeros(2) if e is None else np.array(e.volume_range),
             engine_max_rate=np.float64(0.0 if e is None else e.max_rate))
@@ -468,7 +499,8 @@ class DynamicsArrays(NamedTuple):
     Optional terms (zeros when absent): net_buoyancy m0 = m_b + mbar - rho V, fluid_density rho
     (...,); damping_linear, damping_quadratic (..., 6) ((Omega, v) order); lift_axes (..., 3, 3)
     with rows (forward f, starboard s, down n) in body axes; lift_coeffs (..., 12) in
-    LIFT_DRAG_COEFFICIENTS order; engine_position r_e (..., 3); engine_range (dV_min, dV_max)
+    LIFT_DRAG_COEFFICIENTS order; lift_ranges (..., 4) (alpha_s, alpha_e, beta_s, beta_e) [rad]
+    (LiftDrag.alpha_range, .beta_range); engine_position r_e (..., 3); engine_range (dV_min, dV_max)
     (..., 2); engine_max_rate (...,).
     """
 
@@ -488,6 +520,7 @@ class DynamicsArrays(NamedTuple):
     damping_quadratic: np.ndarray
     lift_axes: np.ndarray
     lift_coeffs: np.ndarray
+    lift_ranges: np.ndarray
     engine_position: np.ndarray
     engine_range: np.ndarray
     engine_max_rate: np.ndarray

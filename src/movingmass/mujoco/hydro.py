@@ -27,18 +27,19 @@ import numpy as np
 
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
 from movingmass.errors import short as _short
-from movingmass.params import _vector
+from movingmass.params import ALPHA_RANGE, BETA_RANGE, _angle_range, _vector
 
 __all__ = ["PLUGIN_NAME", "TEXT_PREFIX", "COEFFICIENTS", "ATTRIBUTES", "HydroDescription",
            "hull_carrier"]
 
 PLUGIN_NAME = "movingmass.hydrodynamics"
 TEXT_PREFIX = "movingmass_hydro:"
-# Lift/drag coefficients of Leonard & Graver (GLIDER.md section 3), in the attribute order.
+# Lift/drag coefficients of Leonard & Graver (docs/hydrodynamics.md section 7), in the attribute order.
 COEFFICIENTS = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                 "K_MY", "K_r")
 ATTRIBUTES = ("density", "volume", "centre", "added_inertia", "damping_linear",
-              "damping_quadratic", "forward_axis", "down_axis", *COEFFICIENTS, "engine")
+              "damping_quadratic", "forward_axis", "down_axis", *COEFFICIENTS, "alpha_range",
+              "beta_range", "engine")
 AUTO = "auto"
 # A plain decimal number: what both readers accept (no hexadecimal, inf, nan or underscores).
 _DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
@@ -68,7 +69,9 @@ class HydroDescription:
     damping_linear, damping_quadratic: (6,) Fossen's D_lin [N m s/rad | N s/m] and D_quad
     [N m s^2/rad^2 | N s^2/m^2], (Omega, v) order, >= 0; forward_axis, down_axis: (3,) the
     orthonormal axes f, n of the lift/drag model; coefficients: (12,) in COEFFICIENTS order
-    (GLIDER.md units); engine: name of the buoyancy engine's actuator ("" = none).
+    (Leonard & Graver's units); alpha_range, beta_range: (2,) [rad] (start, end), Leonard &
+    Graver's form up to start, the full-envelope form from end on, 0 <= start < end <= pi (alpha)
+    or pi/2 (beta) (docs/hydrodynamics.md section 7); engine: name of the buoyancy engine's actuator ("" = none).
 
     Raises ValueError naming the attribute for any value outside these rules.
     """
@@ -83,6 +86,8 @@ class HydroDescription:
     down_axis: np.ndarray = (0.0, 0.0, 1.0)
     coefficients: np.ndarray = (0.0,) * 12
     engine: str = ""
+    alpha_range: np.ndarray = ALPHA_RANGE
+    beta_range: np.ndarray = BETA_RANGE
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -136,6 +141,8 @@ class HydroDescription:
             raise ValueError(f"lift/drag coefficient {COEFFICIENTS[int(np.abs(k).argmax())]} must be at "
                              f"most {MAX_COEFFICIENT:g} in magnitude, got {np.abs(k).max():g}")
         set_("coefficients", k)
+        set_("alpha_range", _angle_range("alpha_range", self.alpha_range, math.pi))
+        set_("beta_range", _angle_range("beta_range", self.beta_range, math.pi / 2))
         if not isinstance(self.engine, str) or any(c in self.engine for c in ";= \t\n"):
             raise ValueError(f"engine must be an actuator name without blanks, '=' or ';', "
                              f"got {_short(self.engine)}")
@@ -152,7 +159,7 @@ class HydroDescription:
         return self.density * self.volume
 
     def coefficient(self, name: str) -> float:
-        """One lift/drag coefficient by its GLIDER.md name."""
+        """One lift/drag coefficient by its name (COEFFICIENTS)."""
         return float(self.coefficients[COEFFICIENTS.index(name)])
 
     @functools.cached_property
@@ -175,7 +182,8 @@ class HydroDescription:
         lift = getattr(params, "lift_drag", None)
         if lift is not None:
             kwargs.update(forward_axis=lift.forward_axis, down_axis=lift.down_axis,
-                          coefficients=[lift.coefficients.get(k, 0.0) for k in COEFFICIENTS])
+                          coefficients=[lift.coefficients.get(k, 0.0) for k in COEFFICIENTS],
+                          alpha_range=lift.alpha_range, beta_range=lift.beta_range)
         return cls(**kwargs)
 
     def config(self) -> dict[str, str]:
@@ -197,6 +205,9 @@ class HydroDescription:
         for name, value in zip(COEFFICIENTS, self.coefficients):
             if value:
                 out[name] = num(value)
+        for name, default in (("alpha_range", ALPHA_RANGE), ("beta_range", BETA_RANGE)):
+            if np.any(getattr(self, name) != default):
+                out[name] = num(getattr(self, name))
         if self.engine:
             out["engine"] = self.engine
         return out
@@ -260,6 +271,8 @@ class HydroDescription:
                    forward_axis=numbers("forward_axis", 3, [1.0, 0.0, 0.0]),
                    down_axis=numbers("down_axis", 3, [0.0, 0.0, 1.0]),
                    coefficients=[numbers(k, 1, [0.0])[0] for k in COEFFICIENTS],
+                   alpha_range=numbers("alpha_range", 2, list(ALPHA_RANGE)),
+                   beta_range=numbers("beta_range", 2, list(BETA_RANGE)),
                    engine=config.get("engine", "").strip())
 
     @classmethod

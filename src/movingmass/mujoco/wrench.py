@@ -63,12 +63,32 @@ def damping_wrench(d_lin: np.ndarray, d_quad: np.ndarray, omega: np.ndarray, v_r
     return w[:3], w[3:]
 
 
-def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
-    """Leonard & Graver's lift, drag, side force and moments (GLIDER.md section 3), (tau, f).
+def _blend_weight(x: float, start: float, end: float) -> float:
+    """Leonard & Graver's share: 1 for |x| <= start, 0 for |x| >= end, 1 - S(t) between, with
+    t = (|x| - start) / (end - start) and S(t) = 35 t^4 - 84 t^5 + 70 t^6 - 20 t^7 (C3)."""
+    t = (abs(x) - start) / (end - start)
+    if t <= 0.0:
+        return 1.0
+    if t >= 1.0:
+        return 0.0
+    return 1.0 - t ** 4 * (35.0 - 84.0 * t + 70.0 * t ** 2 - 20.0 * t ** 3)
 
-    In the axes (f, s, n) of the description: alpha = atan2(v_n, v_f), beta = asin(v_s / V); the
-    flow-frame forces (-D, SF, -L) and moments (T1, T2, T3) are rotated by R_BC. Every term has a
-    factor V^2, so the wrench is zero (not NaN) at V = 0.
+
+def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
+    """Lift, drag, side force and moments at every angle (docs/hydrodynamics.md section 7), (tau, f).
+
+    In the axes (f, s, n) of the description: alpha = atan2(v_n, v_f), beta = asin(v_s / V).
+    Leonard & Graver's flow-frame forces (-D, SF, -L) and moments (T1, T2, T3), rotated by R_BC,
+    hold for |alpha| <= alpha_s and |beta| <= beta_s; beyond alpha_e or beta_e the full-envelope
+    form holds, and between them the two are blended with the C3 weight w(alpha) w(beta). The
+    full-envelope form is written here in (f, s, n) components of u = v_r / V, where it is a
+    polynomial (so visibly smooth at every angle, alpha = +-pi and beta = +-pi/2 included):
+
+        F / V^2 = -(K_D0 + K_D u_n^2) u + K_beta u_s e_2 + u_f (K_L0 + K_L u_n) (u_n, 0, -u_f)
+        T / V^2 = K_MR u_s u + (K_M0 u_f + K_M u_n) e_2 + K_MY u_s (-u_n, 0, u_f)
+                  + (K_p Om_f, K_q Om_s, K_r Om_n),     e_2 = (-u_f u_s, 1 - u_s^2, -u_n u_s).
+
+    Every term has a factor V^2, so the wrench is zero (not NaN) at V = 0.
     """
     axes = np.stack([h.forward_axis, h.starboard_axis, h.down_axis])   # rows f, s, n
     vf, vs, vn = axes @ v_r
@@ -80,17 +100,30 @@ def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
                   "K_MY", "K_r"), h.coefficients))
     of, os_, on = axes @ omega
     q = V * V
-    drag = (k["K_D0"] + k["K_D"] * a * a) * q
-    side = k["K_beta"] * b * q
-    lift = (k["K_L0"] + k["K_L"] * a) * q
-    moments = np.array([(k["K_MR"] * b + k["K_p"] * of) * q,
-                        (k["K_M0"] + k["K_M"] * a + k["K_q"] * os_) * q,
-                        (k["K_MY"] * b + k["K_r"] * on) * q])
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    r_bc = np.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0.0], [sa * cb, -sa * sb, ca]])
-    force = axes.T @ (r_bc @ np.array([-drag, side, -lift]))
-    torque = axes.T @ (r_bc @ moments)
-    return torque, force
+    w = _blend_weight(a, *h.alpha_range) * _blend_weight(b, *h.beta_range)
+    force = torque = np.zeros(3)
+    if w > 0.0:   # Leonard & Graver's
+        drag = (k["K_D0"] + k["K_D"] * a * a) * q
+        side = k["K_beta"] * b * q
+        lift = (k["K_L0"] + k["K_L"] * a) * q
+        moments = np.array([(k["K_MR"] * b + k["K_p"] * of) * q,
+                            (k["K_M0"] + k["K_M"] * a + k["K_q"] * os_) * q,
+                            (k["K_MY"] * b + k["K_r"] * on) * q])
+        ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+        r_bc = np.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0.0], [sa * cb, -sa * sb, ca]])
+        force = r_bc @ np.array([-drag, side, -lift])
+        torque = r_bc @ moments
+    if w < 1.0:   # the full envelope, blended in
+        uf, us, un = vf / V, vs / V, vn / V
+        u = np.array([uf, us, un])
+        e2 = np.array([-uf * us, 1.0 - us * us, -un * us])
+        fe = (-(k["K_D0"] + k["K_D"] * un * un) * u + k["K_beta"] * us * e2
+              + uf * (k["K_L0"] + k["K_L"] * un) * np.array([un, 0.0, -uf])) * q
+        te = (k["K_MR"] * us * u + (k["K_M0"] * uf + k["K_M"] * un) * e2
+              + k["K_MY"] * us * np.array([-un, 0.0, uf])
+              + np.array([k["K_p"] * of, k["K_q"] * os_, k["K_r"] * on])) * q
+        force, torque = w * force + (1.0 - w) * fe, w * torque + (1.0 - w) * te
+    return axes.T @ torque, axes.T @ force
 
 
 def buoyancy_qfrc(displaced_mass: float, gravity: np.ndarray, R: np.ndarray, point: np.ndarray):

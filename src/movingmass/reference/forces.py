@@ -1,6 +1,8 @@
-"""Hydrodynamic forces beyond the ideal fluid: viscous damping and lift/drag (GLIDER.md section 3).
+"""Hydrodynamic forces beyond the ideal fluid: viscous damping and lift/drag at every angle.
 
-Written from GLIDER.md alone (the MuJoCo plugin's C code is a separate implementation). Every
+Written from the equations of docs/hydrodynamics.md sections 6-7 alone, in the flow frame (the
+MuJoCo plugin's C code and mujoco/wrench.py are separate implementations, written in body-axis
+components). Every
 array may carry leading batch dimensions, like the rest of :mod:`movingmass.reference`.
 
 The wrench acts on the hull, in body axes, about the body origin; it depends on the hull's
@@ -15,7 +17,8 @@ import numpy as np
 from movingmass._linalg import matvec
 from movingmass.params import DynamicsArrays
 
-__all__ = ["external_wrench", "damping_wrench", "lift_drag_wrench", "flow_angles", "flow_to_body"]
+__all__ = ["external_wrench", "damping_wrench", "lift_drag_wrench", "flow_angles", "flow_to_body",
+           "blend_weight"]
 
 
 def damping_wrench(omega: np.ndarray, v_rel: np.ndarray, p: DynamicsArrays):
@@ -50,37 +53,80 @@ def flow_to_body(alpha, beta) -> np.ndarray:
                      np.stack([sa * cb, -sa * sb, ca], -1)], -2)
 
 
+def blend_weight(x, start, end):
+    """The weight of Leonard & Graver's form: 1 for |x| <= start, 0 for |x| >= end, and
+    1 - S(t), t = (|x| - start) / (end - start), between, with S(t) = t^4 (35 - 84 t + 70 t^2 - 20 t^3)
+    (S(0) = 0, S(1) = 1, its first three derivatives 0 at both ends: the weight is C3)."""
+    t = np.clip((np.abs(x) - start) / (end - start), 0.0, 1.0)
+    return 1.0 - t ** 4 * (35.0 + t * (-84.0 + t * (70.0 - 20.0 * t)))
+
+
 def lift_drag_wrench(omega: np.ndarray, v_rel: np.ndarray, p: DynamicsArrays):
-    """Lift, drag, side force and moments of GLIDER.md section 3 in body axes, about the origin.
+    """Lift, drag, side force and moments at every angle, in body axes, about the body origin.
 
     With the configured axes f (forward), s = n x f (starboard), n (down): components
-    v_f = v.f etc., alpha, beta, V (:func:`flow_angles`), Omega_f = Omega.f etc., and
+    v_f = v.f etc., alpha, beta, V (:func:`flow_angles`), Omega_f = Omega.f etc. Leonard &
+    Graver's form (docs/hydrodynamics.md section 7):
 
         D = (K_D0 + K_D alpha^2) V^2, SF = K_beta beta V^2, L = (K_L0 + K_L alpha) V^2,
         T1 = (K_MR beta + K_p Om_f) V^2, T2 = (K_M0 + K_M alpha + K_q Om_s) V^2,
         T3 = (K_MY beta + K_r Om_n) V^2,
-        (F_f, F_s, F_n) = R_BC (-D, SF, -L),  (T_f, T_s, T_n) = R_BC (T1, T2, T3),
+        (F_f, F_s, F_n) = R_BC (-D, SF, -L),  (T_f, T_s, T_n) = R_BC (T1, T2, T3);
 
-    then F = F_f f + F_s s + F_n n and T likewise. Every term is 0 at V = 0 (no NaN).
+    the full-envelope form (a flat plate in each plane, periodic in alpha; every angle term
+    carries a factor cos beta that removes alpha where it is undefined, at beta = +-pi/2):
+
+        D = (K_D0 + K_D sin^2 a cos^2 b) V^2, SF = K_beta sin b cos b V^2,
+        L = cos^2 b cos a (K_L0 + K_L sin a cos b) V^2,
+        T1 = K_MR sin b V^2, T2 = cos^2 b (K_M0 cos a + K_M sin a) V^2, T3 = K_MY sin b cos b V^2,
+        (F_f, F_s, F_n) = R_BC (-D, SF, -L),
+        (T_f, T_s, T_n) = R_BC (T1, T2, T3) + (K_p Om_f, K_q Om_s, K_r Om_n) V^2 (body axes);
+
+    and the wrench w W_LG + (1 - w) W_FE with w = :func:`blend_weight` (alpha, alpha_s, alpha_e)
+    x blend_weight(beta, beta_s, beta_e) (p.lift_ranges). Then F = F_f f + F_s s + F_n n and T
+    likewise. Where w = 1 this is Leonard & Graver's exactly; every term is 0 at V = 0 (no NaN).
     Returns (T (..., 3) [N m], F (..., 3) [N]).
     """
     axes = p.lift_axes                     # rows f, s, n in body axes
     k = p.lift_coeffs
     K_D0, K_D, K_beta, K_L0, K_L, K_MR, K_p, K_M0, K_M, K_q, K_MY, K_r = (k[..., i] for i in range(12))
+    ranges = p.lift_ranges
     v_fsn = matvec(axes, v_rel)            # (v.f, v.s, v.n)
     om_fsn = matvec(axes, omega)
     alpha, beta, speed = flow_angles(v_fsn[..., 0], v_fsn[..., 1], v_fsn[..., 2])
     v2 = speed * speed
+    r_bc = flow_to_body(alpha, beta)
+    # Leonard & Graver's
     drag = (K_D0 + K_D * alpha ** 2) * v2
     side = K_beta * beta * v2
     lift = (K_L0 + K_L * alpha) * v2
     t1 = (K_MR * beta + K_p * om_fsn[..., 0]) * v2
     t2 = (K_M0 + K_M * alpha + K_q * om_fsn[..., 1]) * v2
     t3 = (K_MY * beta + K_r * om_fsn[..., 2]) * v2
-    r_bc = flow_to_body(alpha, beta)
-    f_fsn = matvec(r_bc, np.stack([-drag, side, -lift], -1))
-    t_fsn = matvec(r_bc, np.stack([t1, t2, t3], -1))
+    f_lg = matvec(r_bc, np.stack([-drag, side, -lift], -1))
+    t_lg = matvec(r_bc, np.stack([t1, t2, t3], -1))
     axes_t = np.swapaxes(axes, -1, -2)     # columns f, s, n: F = F_f f + F_s s + F_n n
+    if np.ndim(alpha) == 0:                # one state (the integrators' case): plain floats
+        inside = abs(float(alpha)) <= ranges[0] and abs(float(beta)) <= ranges[2]
+    else:
+        inside = np.all((np.abs(alpha) <= ranges[..., 0]) & (np.abs(beta) <= ranges[..., 2]))
+    if inside:                             # inside Leonard & Graver's ranges: w = 1
+        return matvec(axes_t, t_lg), matvec(axes_t, f_lg)
+    w = (blend_weight(alpha, ranges[..., 0], ranges[..., 1])
+         * blend_weight(beta, ranges[..., 2], ranges[..., 3]))[..., None]
+    # the full envelope
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    drag = (K_D0 + K_D * sa ** 2 * cb ** 2) * v2
+    side = K_beta * sb * cb * v2
+    lift = cb ** 2 * ca * (K_L0 + K_L * sa * cb) * v2
+    t1 = K_MR * sb * v2
+    t2 = cb ** 2 * (K_M0 * ca + K_M * sa) * v2
+    t3 = K_MY * sb * cb * v2
+    f_fe = matvec(r_bc, np.stack([-drag, side, -lift], -1))
+    t_fe = (matvec(r_bc, np.stack([t1, t2, t3], -1))
+            + np.stack([K_p, K_q, K_r], -1) * om_fsn * v2[..., None])
+    f_fsn = w * f_lg + (1.0 - w) * f_fe
+    t_fsn = w * t_lg + (1.0 - w) * t_fe
     return matvec(axes_t, t_fsn), matvec(axes_t, f_fsn)
 
 
