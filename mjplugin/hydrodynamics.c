@@ -46,10 +46,10 @@
 #define MMH_TINY 1e-150
 #define MMH_DEFAULT_GRAVITY 9.81  // |g| [m/s^2] for the check of rho V |g|
 #define MMH_AXIS_TOL 1e-9         // orthonormality of forward_axis and down_axis
-// Default ranges of Leonard & Graver's lift/drag form [rad]: 20 deg (past any published glide's
-// angle) to 40 deg (past stall), the same decimals as movingmass.params.ALPHA_RANGE/BETA_RANGE.
-#define MMH_RANGE_START 0.3490658503988659
-#define MMH_RANGE_END 0.6981317007977318
+// Default ranges of Leonard & Graver's lift/drag form [rad]: 30 deg (past every steady glide of
+// that form) to 50 deg (past stall), the same decimals as movingmass.params.ALPHA_RANGE/BETA_RANGE.
+#define MMH_RANGE_START 0.5235987755982988
+#define MMH_RANGE_END 0.8726646259971648
 
 static const char* const kAttributes[MMH_NATTRIBUTE] = {
   MMH_ATTR_DENSITY, MMH_ATTR_VOLUME, MMH_ATTR_CENTRE, MMH_ATTR_ADDED_INERTIA,

@@ -164,8 +164,8 @@ K_NAMES = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M",
            "K_r")
 
 
-ALPHA_RANGE = (np.pi / 9, 2 * np.pi / 9)   # the plugin's default alpha_range, beta_range: 20, 40 deg
-BETA_RANGE = (np.pi / 9, 2 * np.pi / 9)
+ALPHA_RANGE = (np.pi / 6, 5 * np.pi / 18)   # the plugin's default alpha_range, beta_range: 30, 50 deg
+BETA_RANGE = (np.pi / 6, 5 * np.pi / 18)
 
 
 def twin_weight(x, start, end):

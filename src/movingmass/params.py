@@ -218,11 +218,12 @@ LIFT_DRAG_COEFFICIENTS = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p",
                           "K_MY", "K_r")
 # Where Leonard & Graver's form holds and where the full-envelope form takes over [rad]:
 # (alpha_s, alpha_e): Leonard & Graver's for |alpha| <= alpha_s, the full-envelope form for
-# |alpha| >= alpha_e, a C3 blend between; beta likewise (docs/hydrodynamics.md section 7). 20 deg:
-# past any published glide's or spiral's angle (ROGUE's <= 4 deg, Seawing's 1.3 deg), where the
-# linear lift of these fits is still the model; 40 deg: past stall for any glider wing.
-ALPHA_RANGE = (0.3490658503988659, 0.6981317007977318)   # (20 deg, 40 deg)
-BETA_RANGE = (0.3490658503988659, 0.6981317007977318)
+# |alpha| >= alpha_e, a C3 blend between; beta likewise (docs/hydrodynamics.md section 7). 30 deg:
+# past every steady glide of Leonard & Graver's form, whose small-alpha branch ends at
+# alpha = sqrt(K_D0 / K_D) (ROGUE's shallowest glide: 23.3 deg; its table's 6.3 deg; the
+# Seawing's spiral 1.3 deg), so published tables stay exact; 50 deg: past stall for any glider wing.
+ALPHA_RANGE = (0.5235987755982988, 0.8726646259971648)   # (30 deg, 50 deg)
+BETA_RANGE = (0.5235987755982988, 0.8726646259971648)
 
 
 def _angle_range(name: str, value, top: float) -> np.ndarray:

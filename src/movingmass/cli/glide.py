@@ -18,7 +18,7 @@ eigenvalues ([re, im] pairs [1/s], least stable first), stable, phugoid_period_s
 phugoid is overdamped), phugoid_damping_ratio, phugoid_eigenvalues, least_stable_mode,
 eigenvalue_tolerance and stability_gains (glides only: not with --mass-position).
 
-Angles follow GLIDER.md: a dive has a negative glide angle and pitch. R3 (r_p3, the mass's
+Angles follow docs/glider.md: a dive has a negative glide angle and pitch. R3 (r_p3, the mass's
 offset along e3) defaults to the scenario's initial mass_position[2]. Bad input, or no steady
 glide (too shallow: the message names the shallowest angle), is a one-line error, exit status 2.
 """
@@ -43,7 +43,7 @@ from movingmass.scenario import load_scenario
 
 def register(sub) -> None:
     p = sub.add_parser("glide", help="steady glide or spiral of a scenario's vehicle",
-                       description="Steady glide in the vertical plane (GLIDER.md section 4) of the "
+                       description="Steady glide in the vertical plane (docs/glider.md) of the "
                                    "scenario's vehicle, by a root solve of the full equations: from the "
                                    "glide angle and speed, or from the pitch and net buoyancy; or the "
                                    "steady spiral (section 6) from the mass position and engine volume.")
