@@ -19,7 +19,6 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
 from movingmass.control import damped_potential_shaping, equilibrium, hold_mass, potential_shaping, theorem51
 from movingmass.driver import Trajectory, simulate
-from movingmass.glide_control import GlideLQR, SawtoothPilot
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import case1_rhs, case2_rhs
 from movingmass.scenario import Scenario, default_scenario, load_scenario, parse_scenario
@@ -41,6 +40,23 @@ else:
     from movingmass.mujoco.model import build_model, build_spec, check_model, load_model
 
 __version__ = "0.1.0"
+
+# Loaded on first use (PEP 562): glide_control needs scipy.optimize and scipy.linalg (~0.5 s),
+# which `import movingmass` and the commands that do not fly glides should not pay for.
+_LAZY = {"GlideLQR": "movingmass.glide_control", "SawtoothPilot": "movingmass.glide_control"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'movingmass' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 __all__ = [
     "VehicleParams", "State", "Scenario", "default_scenario", "load_scenario", "parse_scenario",

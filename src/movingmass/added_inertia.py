@@ -9,7 +9,6 @@ Theta_22]] acting on the twist (Omega, v) at the body frame origin, in body axes
 from __future__ import annotations
 
 import numpy as np
-from scipy import integrate, special
 
 from movingmass._linalg import hat
 
@@ -33,6 +32,8 @@ def ellipsoid_kappas(semi_axes) -> np.ndarray:
             = (2/3) a1 a2 a3 R_D(a_j^2, a_k^2, a_i^2),
     with Carlson's symmetric integral R_D, exact to round-off for every shape (sphere: 2/3).
     """
+    from scipy import special   # here, not at import: `import movingmass` does not need scipy
+
     a = _check_semi_axes(semi_axes)
     s = a * a
     vol = a.prod()
@@ -46,6 +47,8 @@ def _pair_integral(a: np.ndarray, j: int, k: int) -> float:
     alpha_k - alpha_j = (a_j^2 - a_k^2) K_jk; computing K directly avoids the 0/0 of Lamb's
     rotational formula when two semi-axes are (nearly) equal.
     """
+    from scipy import integrate   # here, not at import (as in ellipsoid_kappas)
+
     s = a * a
 
     def f(u):  # l = u / (1 - u) maps [0, inf) to [0, 1)

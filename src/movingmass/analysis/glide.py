@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import brentq, least_squares
 
 from movingmass._linalg import quat_mul
 from movingmass.params import VehicleParams
@@ -259,6 +258,8 @@ def _scale(params: VehicleParams) -> float:
 
 
 def _solve(fun, x0, what: str, scale: float):
+    from scipy.optimize import least_squares   # here: importing the tasks must not load scipy.optimize
+
     sol = least_squares(fun, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     worst = float(np.abs(fun(sol.x)).max())
     if not np.all(np.isfinite(sol.x)) or worst > RESIDUAL_RTOL * scale:
@@ -313,6 +314,8 @@ def _alpha_from_pitch(k: dict, theta: float, m0: float) -> float:
     vals = np.array([h(a) if o else np.nan for a, o in zip(grid, ok)])
     for i in range(len(grid) - 1):
         if np.isfinite(vals[i]) and np.isfinite(vals[i + 1]) and vals[i] * vals[i + 1] <= 0:
+            from scipy.optimize import brentq   # here, as in _solve
+
             return float(brentq(h, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
     raise NoSteadyGlide("no angle of attack balances lift and drag at this pitch")
 

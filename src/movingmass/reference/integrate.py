@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from movingmass._linalg import normalize
 from movingmass._progress import meter
@@ -93,6 +92,8 @@ def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
             where[0] = s
             raise _OverBudget
         return rhs(s, y, params, control)
+
+    from scipy.integrate import solve_ivp   # here: the commands that never integrate do not load it
 
     edges = [0, t.size - 1] if progress is None else np.unique(np.linspace(0, t.size - 1, 21).astype(int))
     out = np.empty((t.size, STATE_SIZE))

@@ -31,7 +31,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 from dm_control.rl import control  # noqa: E402
-from dm_control.suite import base  # noqa: E402
+from movingmass.tasks import _base as base  # noqa: E402  (not dm_control.suite: it loads every domain)
 from dm_control.utils import containers, rewards  # noqa: E402
 from dm_env import specs  # noqa: E402
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.linalg
 
 from movingmass.control import equilibrium, theorem51
 from movingmass.reference.equations import (case1_reduced_rhs, grad_hamiltonian1, poisson1, reduced_of,
@@ -306,6 +305,8 @@ def spectrum(s: Setting) -> Spectrum:
     r, u = _rank(poisson1(x))
     b = u[:, :r]
     a = b.T @ jac @ b
+    import scipy.linalg   # here: the command line's parser imports this module for every command
+
     lam, vl, vr = scipy.linalg.eig(a, left=True, right=True)
     kappa = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(
         np.abs(np.sum(vl.conj() * vr, axis=0)), np.finfo(float).tiny)
