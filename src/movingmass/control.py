@@ -33,6 +33,14 @@ def _gains(name, k) -> np.ndarray:
     return arr
 
 
+def _linear(control, u_ff, r_set, k, d):
+    """Mark ``control`` as the law u = u_ff - K (r_mbar - r_set) - D r_mbar-dot, its gains
+    (each (3,) or (N, 3)) in ``control.linear``: simulate_mujoco can then run it in MuJoCo's C
+    (an affine actuator bias) instead of calling back into Python at every integrator stage."""
+    control.linear = (u_ff, r_set, k, d)
+    return control
+
+
 def potential_shaping(K):
     """u_int = -K r_mbar with K = diag(k1, k2, k3) [N/m], shape (3,) or (N, 3) for a batch."""
     k = _gains("controller.K", K)
@@ -40,7 +48,7 @@ def potential_shaping(K):
     def control(t, s: State) -> np.ndarray:
         return -k * s.mass_position
 
-    return control
+    return _linear(control, np.zeros_like(k), np.zeros_like(k), k, np.zeros_like(k))
 
 
 def damped_potential_shaping(K, D):
@@ -50,7 +58,7 @@ def damped_potential_shaping(K, D):
     def control(t, s: State) -> np.ndarray:
         return -k * s.mass_position - d * s.mass_velocity
 
-    return control
+    return _linear(control, np.zeros_like(k), np.zeros_like(k), k, d)
 
 
 def hold_mass(setpoint, feedforward, K, D):
@@ -66,7 +74,7 @@ def hold_mass(setpoint, feedforward, K, D):
     def control(t, s: State) -> np.ndarray:
         return u_ff - k * (s.mass_position - r_set) - d * s.mass_velocity
 
-    return control
+    return _linear(control, u_ff, r_set, k, d)
 
 
 def equilibrium(params: VehicleParams, K, speed: float, position=(0.0, 0.0, 0.0)) -> State:

@@ -15,6 +15,8 @@ rendering and tests use it, on an MjData or on arrays with leading batch dimensi
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -86,6 +88,11 @@ class VehicleLayout:
             raise ValueError(f"body {prefix + HULL!r} has no ellipsoid geom (the hull)")
         self.semi_axes = m.geom_size[geoms[0]].copy()
         self.centre = m.geom_pos[geoms[0]].copy()
+        # The scalar path of get_state (one MjData, read at every integrator stage by the
+        # controllers of simulate_mujoco): plain slices where the addresses are contiguous.
+        self._qpos0, self._dof0 = int(self.qpos_free[0]), int(self.dof_free[0])
+        contiguous = lambda a: slice(int(a[0]), int(a[0]) + 3) if np.array_equal(np.diff(a), [1, 1]) else a  # noqa: E731
+        self._slide_q, self._slide_v = contiguous(self.qpos_slide), contiguous(self.dof_slide)
 
     # ----- arrays (leading batch dims allowed) ----------------------------------------------
     def state(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray | None = None) -> State:
@@ -124,8 +131,27 @@ class VehicleLayout:
 
     # ----- an MjData ------------------------------------------------------------------------
     def get_state(self, d: mujoco.MjData) -> State:
-        """The vehicle's State in d (copies; valid before mj_forward)."""
-        return self.state(d.qpos, d.qvel, d.act)
+        """The vehicle's State in d (copies; valid before mj_forward).
+
+        The same numbers as :meth:`state` on d's arrays, to round-off, on a scalar path: a
+        controller reads the state at every RK4 stage, and numpy's per-call overhead on 3-vectors
+        was ~50 us of a ~15 us physics step (docs/benchmarks.md, simulate).
+        """
+        qpos, qvel = d.qpos, d.qvel
+        a, v = self._qpos0, self._dof0
+        w, x, y, z = qpos[a + 3:a + 7].tolist()
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        if not 0.0 < n < math.inf:   # zero or non-finite: the array path's nan/inf semantics
+            return self.state(qpos, qvel, d.act)
+        w, x, y, z = w / n, x / n, y / n, z / n
+        u0, u1, u2 = qvel[v:v + 3].tolist()
+        # v_body = R^T v_world, R of quat_to_mat (column i of R dotted with v_world)
+        vb = [(1 - 2 * (y * y + z * z)) * u0 + 2 * (x * y + w * z) * u1 + 2 * (x * z - w * y) * u2,
+              2 * (x * y - w * z) * u0 + (1 - 2 * (x * x + z * z)) * u1 + 2 * (y * z + w * x) * u2,
+              2 * (x * z + w * y) * u0 + 2 * (y * z - w * x) * u1 + (1 - 2 * (x * x + y * y)) * u2]
+        dv = float(d.act[self.engine_act]) if self.engine_act >= 0 else 0.0
+        return State(qpos[a:a + 3].copy(), np.array([w, x, y, z]), qvel[v + 3:v + 6].copy(), np.array(vb),
+                     qpos[self._slide_q].copy(), qvel[self._slide_v].copy(), dv)
 
     def set_state(self, d: mujoco.MjData, state: State) -> None:
         """Write a State into d.qpos / d.qvel / d.act (call mj_forward afterwards)."""

@@ -7,6 +7,15 @@ Controllers u(t, State) are evaluated at every integrator stage by default (``co
 including the RK4 stages) so that a feedback law is the same continuous-time system the reference
 integrates and RK4 keeps its order. ``control_mode="hold"`` sets ctrl once per step before
 mj_step (a zero-order hold, a digital controller at 1/dt; first order in dt).
+
+A linear law on the mass (:mod:`movingmass.control`'s, which carry their gains in
+``control.linear``) runs in C in stage mode: the force actuators get MuJoCo's affine bias
+u = u_ff + K r_set - K r_mbar - D r_mbar-dot for the run (restored afterwards), which MuJoCo
+evaluates in every mj_forward exactly as the callback did, with no Python per stage. It is used
+with RK4 and Euler only (the implicit integrators would also differentiate the bias in velocity,
+a different scheme) and only on plain unlimited motors (what a callback's ctrl meets unchanged);
+otherwise the Python path runs. The trajectories agree to round-off
+(tests/test_mujoco_simulate.py).
 """
 
 from __future__ import annotations
@@ -26,7 +35,7 @@ from movingmass.mujoco.plugin import default_backend
 from movingmass.mujoco.slots import GlobalCallback, ModelCache
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import zero_control
-from movingmass.state import State, stack_states
+from movingmass.state import State
 
 __all__ = ["simulate_mujoco", "control_installed", "MujocoWarningError", "CONTROL_MODES",
            "check_warnings"]
@@ -58,16 +67,18 @@ class control_installed:
     (and ``pump(d.time, State)`` its pump rate, if given) in every mj_forward on ``d``, so in
     every integrator stage. Other MjData keep any previous callback."""
 
-    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, control: Callable,
+    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, control: Callable | None,
                  layout: VehicleLayout | None = None, pump: Callable | None = None):
         lay = VehicleLayout(m) if layout is None else layout
         if pump is not None and lay.engine < 0:
             raise ValueError("a pump controller needs a vehicle with a buoyancy engine (actuator 'pump')")
         ctrl = d.ctrl   # a view, fetched once: MuJoCo calls mjcb_control after the velocity stage
+        acts = lay.actuators   # (control None: the force is set otherwise, e.g. linear_control_in_c)
 
         def fn(m_, d_):
-            s = lay.get_state(d_)
-            ctrl[lay.actuators] = control(d_.time, s)
+            s = lay.get_state(d_)   # once per stage, for both controllers
+            if control is not None:
+                ctrl[acts] = control(d_.time, s)
             if pump is not None:
                 ctrl[lay.engine] = pump(d_.time, s)
 
@@ -83,6 +94,48 @@ class control_installed:
         _CONTROL_SLOT.uninstall()
         _CONTROLLERS.pop(self._d)
         return False
+
+
+def linear_law(m: mujoco.MjModel, layout: VehicleLayout, control: Callable, integrator: str):
+    """The affine bias (3, 3) = columns (b0, b1, b2) per force actuator that makes MuJoCo apply
+    ``control``'s linear law u = u_ff - K (r - r_set) - D r-dot itself, or None when it cannot
+    stand in for the callback exactly: no ``control.linear`` gains of shape (3,), an integrator
+    other than RK4 or Euler, or force actuators other than plain unlimited gear-1 motors on the
+    slides (ctrl clamping, gains or dynamics would treat ctrl and bias differently)."""
+    law = getattr(control, "linear", None)
+    if law is None or integrator not in ("RK4", "Euler"):
+        return None
+    u_ff, r_set, k, dd = (np.asarray(x, dtype=float) for x in law)
+    if any(x.shape != (3,) for x in (u_ff, r_set, k, dd)):
+        return None
+    a = layout.actuators
+    A = mujoco.mjtGain, mujoco.mjtBias, mujoco.mjtDyn, mujoco.mjtTrn
+    plain = (np.all(m.actuator_trntype[a] == A[3].mjTRN_JOINT)
+             and np.array_equal(m.jnt_qposadr[m.actuator_trnid[a, 0]], layout.qpos_slide)
+             and np.all(m.actuator_gear[a, 0] == 1.0)
+             and np.all(m.actuator_dyntype[a] == A[2].mjDYN_NONE)
+             and np.all(m.actuator_gaintype[a] == A[0].mjGAIN_FIXED) and np.all(m.actuator_gainprm[a, 0] == 1.0)
+             and np.all(m.actuator_biastype[a] == A[1].mjBIAS_NONE)
+             and not m.actuator_ctrllimited[a].any() and not m.actuator_forcelimited[a].any())
+    if not plain:
+        return None
+    return np.stack([u_ff + k * r_set, -k, -dd], axis=-1)
+
+
+@contextlib.contextmanager
+def linear_control_in_c(m: mujoco.MjModel, d: mujoco.MjData, layout: VehicleLayout, bias: np.ndarray):
+    """For its duration, the force actuators carry the affine bias ``bias`` (3, 3) of
+    :func:`linear_law` and ctrl 0, so their force is the linear law at every stage; the model's
+    bias fields are restored afterwards."""
+    a = layout.actuators
+    saved = m.actuator_biastype[a].copy(), m.actuator_biasprm[a].copy()
+    try:
+        m.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
+        m.actuator_biasprm[a, :3] = bias
+        d.ctrl[a] = 0.0
+        yield
+    finally:
+        m.actuator_biastype[a], m.actuator_biasprm[a] = saved
 
 
 # ----- warnings -----------------------------------------------------------------------------
@@ -158,27 +211,35 @@ def simulate_mujoco(params: VehicleParams | None, initial: State, t, control: Ca
     d.time = float(t[0])
     meter_ = meter(progress)
     meter_.reset(total=int(steps.sum()))
-    out = [None] * t.size
+    # Raw samples, converted to States once at the end (VehicleLayout.state on the arrays).
+    qpos, qvel, act = np.empty((t.size, m.nq)), np.empty((t.size, m.nv)), np.empty((t.size, m.na))
+    warned = d.warning.number   # a view of d's warning counters
     with contextlib.ExitStack() as stack:
         if hydro_backend(m) in ("callback", "mujoco_fluid"):
             stack.enter_context(callback.installed())
         if control_mode == "stage":
-            stack.enter_context(control_installed(m, d, control, lay, pump))
+            bias = linear_law(m, lay, control, integrator)
+            if bias is not None:
+                stack.enter_context(linear_control_in_c(m, d, lay, bias))
+            if bias is None or pump is not None:
+                stack.enter_context(control_installed(m, d, None if bias is not None else control, lay, pump))
         mujoco.mj_forward(m, d)
-        out[0] = lay.get_state(d)
+        qpos[0], qvel[0], act[0] = d.qpos, d.qvel, d.act
         for k, n in enumerate(steps, start=1):
-            for _ in range(n):
-                if control_mode == "hold":
+            if control_mode == "stage":
+                mujoco.mj_step(m, d, nstep=int(n))
+            else:
+                for _ in range(n):
                     s = lay.get_state(d)
                     d.ctrl[lay.actuators] = control(d.time, s)
                     if pump is not None:
                         d.ctrl[lay.engine] = pump(d.time, s)
-                mujoco.mj_step(m, d)
-            if on_warning == "raise":
+                    mujoco.mj_step(m, d)
+            if on_warning == "raise" and warned.any():
                 check_warnings(d, f" ({hydro}, {integrator}, dt = {dt})")
-            out[k] = lay.get_state(d)
+            qpos[k], qvel[k], act[k] = d.qpos, d.qvel, d.act
             meter_.update(int(n))
-    states = stack_states(out)
+    states = lay.state(qpos, qvel, act)
     if not all(np.all(np.isfinite(f)) for f in states):
         raise MujocoWarningError("the MuJoCo simulation produced non-finite states")
     return states

@@ -58,6 +58,11 @@ def zero_control(t, state: State) -> np.ndarray:
     return np.zeros_like(state.mass_position)
 
 
+# The linear law u = u_ff - K (r - r_set) - D r-dot with every gain 0 (movingmass.control's
+# convention, which lets MuJoCo's simulate apply it without a Python callback).
+zero_control.linear = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+
+
 def zero_pump(t, state: State) -> np.ndarray:
     """dV-dot = 0 (the engine holds its volume)."""
     return np.zeros(np.shape(state.position)[:-1])
