@@ -9,6 +9,7 @@ import pytest
 from movingmass.cli import main
 
 
+@pytest.mark.slow
 def test_short_mission_numbers_and_plot(tmp_path, capsys):
     png = tmp_path / "saw.png"
     rc = main(["render-sawtooth", "--no-video", "--seconds", "32", "--plot", str(png), "--json"])
@@ -20,6 +21,7 @@ def test_short_mission_numbers_and_plot(tmp_path, capsys):
     assert out["wrote"] == [str(png)]
 
 
+@pytest.mark.slow
 def test_tiny_video(tmp_path, capsys):
     mp4, png = tmp_path / "saw.mp4", tmp_path / "saw.png"
     rc = main(["render-sawtooth", "--seconds", "2", "--speedup", "2", "--size", "160x90", "-o", str(mp4),

@@ -1,11 +1,18 @@
 """The terms beyond the ideal fluid in MuJoCo (plugin and callback) against the reference.
 
 Damping, lift/drag, the buoyancy engine, a heavy hull and a uniform current, each alone and all
-together (movingmass.analysis.validation.fluid_cases): 20 s of RK4 at 1 ms against DOP853 at
-1e-12 on the paper's momentum equations with the external wrench, written independently
-(movingmass.reference.forces and .water). The bound is the validation's, 1e-8 (RK4's global error
-for these 20 s runs is ~1e-9, measured: docs/validation.md); Galilean invariance and drift with
-the current are exact up to round-off of the shifted positions.
+together (movingmass.analysis.validation.fluid_cases): RK4 at 1 ms against DOP853 at 1e-12 on the
+paper's momentum equations with the external wrench, written independently
+(movingmass.reference.forces and .water). Galilean invariance and drift with the current are
+exact up to round-off of the shifted positions.
+
+Horizon and bound: here 5 s at 1e-9 (`movingmass validate` and docs/validation.md run the same
+cases over 20 s at the validation's 1e-8). RK4's global error over 5 s is 1.6e-11 - 3.2e-10
+(measured for every case with the plugin, and all_terms with the callback: mass position
+2.1e-10 - 2.4e-10, the damped case's orientation 3.2e-10), so 1e-9 keeps a 3x margin; the
+reference's own error (~1e-12) is far below. The short runs still test every term: each moves
+the trajectory by >= 1e6 x the bound over the 5 s (measured 2.9e-2 - 1.2 m;
+test_each_term_changes_the_motion).
 """
 
 from __future__ import annotations
@@ -21,7 +28,9 @@ from movingmass.mujoco.simulate import simulate_mujoco
 from movingmass.reference.equations import hydrodynamic_power, total_energy
 from movingmass.scenario import default_scenario
 
-CASES = {c.name: c for c in V.fluid_cases()}
+T_SHORT = 5.0   # s: the horizon of these runs (module docstring)
+BOUND = 1e-9    # m and rad, for position, orientation and mass_position over T_SHORT
+CASES = {c.name: dataclasses.replace(c, t_final=T_SHORT) for c in V.fluid_cases()}
 BACKENDS = ["plugin", "callback"] if plugin.load() else ["callback"]
 # Every case with the plugin; the callback (~20x slower per step) on all_terms, which has every
 # term at once; tests/test_hydro_description.py holds the two to 1e-12 at random states with
@@ -44,19 +53,26 @@ def _reference(references, name):
 def test_mujoco_matches_the_reference_with_each_term(references, name, hydro):
     ref = _reference(references, name)
     err = V.max_errors(ref, V.run_case(CASES[name], hydro=hydro))
-    for key, bound in V.BOUNDS.items():
-        assert err[key] <= bound, (name, hydro, err)
+    for key in V.BOUNDS:
+        assert err[key] <= BOUND, (name, hydro, err)
 
 
 def test_each_term_changes_the_motion(references):
-    """The cases test something: each term moves the trajectory by far more than the bound."""
+    """The cases test something: over the same 5 s each term moves the trajectory (the ideal
+    fluid's, same start and control) by >= 1e6 x the bound the runs are held to."""
+    assert all(c.t_final == T_SHORT for c in CASES.values())
     base = V.run_reference(dataclasses.replace(CASES["damping"], params=default_scenario().vehicle))
     for name in CASES:
         moved = V.max_errors(base, _reference(references, name))
-        assert max(moved["position"], moved["mass_position"]) > 1e4 * V.BOUNDS["position"], (name, moved)
+        assert max(moved["position"], moved["mass_position"]) >= 1e6 * BOUND, (name, moved)
 
 
-@pytest.mark.parametrize("hydro", BACKENDS)
+# The callback's runs of the two current tests are the slow tier's (~8 s of CPU each, 5 s at
+# ~20x the plugin's cost per step); the plugin's stay in the fast tier.
+BACKENDS_TIERED = [pytest.param(b, marks=pytest.mark.slow) if b == "callback" else b for b in BACKENDS]
+
+
+@pytest.mark.parametrize("hydro", BACKENDS_TIERED)
 def test_a_current_is_a_change_of_frame(hydro):
     """In a uniform current c, starting with the ground velocity of the still-water run plus c,
     the run is the still-water run carried along: positions shifted by c t, body velocities by
@@ -78,7 +94,7 @@ def test_a_current_is_a_change_of_frame(hydro):
     np.testing.assert_allclose(moving.velocity, still.velocity + Rt @ c, rtol=0, atol=1e-11)
 
 
-@pytest.mark.parametrize("hydro", BACKENDS)
+@pytest.mark.parametrize("hydro", BACKENDS_TIERED)
 def test_released_at_rest_in_the_water_it_drifts_with_it(hydro):
     """Neutral, at rest relative to the current, the mass at the centre of buoyancy held against
     its weight (u = -mbar g Gamma): no net force or moment on anything, so the hull moves at

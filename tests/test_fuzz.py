@@ -31,6 +31,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -173,6 +174,7 @@ def _subprocess(args, stdin=None, timeout=120):
     return p.returncode, p.stderr
 
 
+@pytest.mark.slow
 @_settings(10)
 @given(mutations())
 def test_scenario_fuzz_mujoco(case):
@@ -264,6 +266,7 @@ def plugin_configs(draw):
     return cfg, invalid
 
 
+@pytest.mark.slow
 @_settings(12)
 @given(plugin_configs())
 def test_plugin_config_fuzz(case):

@@ -132,6 +132,7 @@ def test_task_physics_matches_reference():
     assert coarse < 1e-6, coarse
 
 
+@pytest.mark.slow
 def test_lqr_baseline_flies_three_sawtooth_cycles_in_the_band():
     """The baseline dives and climbs between 2 and 5 m for three full cycles (six switches) and
     never leaves the band widened by BAND_MARGIN = 1 m (measured: 1.78-5.22 m, so ~0.2 m past

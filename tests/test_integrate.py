@@ -43,6 +43,7 @@ def case_runs():
     return p, a, t, y1, y2
 
 
+@pytest.mark.slow
 def test_case1_and_case2_agree_over_30s_under_time_varying_control(case_runs):
     p, a, t, y1, y2 = case_runs
     s1, s2 = D.case1_to_state(y1, a), D.case2_to_state(y2, a)
@@ -53,6 +54,7 @@ def test_case1_and_case2_agree_over_30s_under_time_varying_control(case_runs):
     assert np.abs(s1.angular_velocity).max() > 0.05  # the run actually moved
 
 
+@pytest.mark.slow   # shares the 30 s runs of case_runs (~20 s of CPU) with the test above
 def test_casimirs_are_conserved_for_arbitrary_control(case_runs):
     p, a, t, y1, y2 = case_runs
     for y, cas in ((y1, D.casimirs1), (y2, D.casimirs2)):
@@ -62,6 +64,7 @@ def test_casimirs_are_conserved_for_arbitrary_control(case_runs):
         assert np.all(np.abs(c - c[0]).max(axis=0) < 1e-9 * np.maximum(scale, 1.0))
 
 
+@pytest.mark.slow
 def test_energy_is_conserved_under_potential_shaping():
     p = _wild_vehicle()
     a = p.arrays()
@@ -77,6 +80,7 @@ def test_energy_is_conserved_under_potential_shaping():
     assert np.ptp(kinetic) > 1e-3 * np.abs(energy).max()  # energy really moved between forms
 
 
+@pytest.mark.slow
 def test_rk4_batch_converges_at_fourth_order():
     sc = default_scenario()
     p = sc.vehicle
@@ -97,6 +101,7 @@ def test_rk4_batch_converges_at_fourth_order():
     assert np.all(np.abs(orders - RK4_ORDER) < 0.15), orders
 
 
+@pytest.mark.slow
 def test_orientation_stays_on_so3():
     sc = default_scenario()
     a = sc.vehicle.arrays()

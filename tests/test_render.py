@@ -54,6 +54,7 @@ def test_video_decodes_with_the_right_frames(tmp_path, suffix):
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"v{suffix}"]  # no temporary left
 
 
+@pytest.mark.slow
 def test_compare_is_side_by_side(tmp_path):
     out = render.render_video(STABLE, tmp_path / "c.mp4", TINY, compare=UNSTABLE, show_progress=False)
     video = _decode(out)

@@ -145,7 +145,8 @@ def deviations(model: str, r2: float, t_final: float = T_FINAL, offset: bool = T
     return out
 
 
-@pytest.mark.parametrize("model", ["reference", "mujoco"])
+# The reference's 20 s DOP853 run is the slow tier's (~5 s of CPU); MuJoCo's stays fast.
+@pytest.mark.parametrize("model", [pytest.param("reference", marks=pytest.mark.slow), "mujoco"])
 def test_simulation_settles_into_the_predicted_spiral(model):
     s = steady_spiral(ROGUE, _trim(0.02), GLIDE.engine_volume)
     lam = spiral_eigenvalues(ROGUE, s, HOLD_K, HOLD_D)

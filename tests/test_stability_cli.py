@@ -80,6 +80,7 @@ def test_scenario_file_is_used_and_checked(tmp_path, capsys):
     assert rc == 2 and "potential_shaping" in err
 
 
+@pytest.mark.slow
 def test_map_writes_csv_and_png(tmp_path, capsys):
     png, csv_path = tmp_path / "m.png", tmp_path / "m.csv"
     rc, out, _ = _run(capsys, "stability-map", "--n-gamma", "3", "--n-k", "3", "--horizon", "13",

@@ -18,6 +18,7 @@ def _gains(gamma, k12):
     return gains_for(P0, gamma, k12)
 
 
+@pytest.mark.slow
 def test_stable_and_unstable_runs_are_told_apart():
     # Default example (stable, slowest period 6.1 s) and a soft lateral spring k = 400 N/m
     # (below the sharp bound 459 N/m: unstable, sigma = 0.26 1/s, departs within 20 s).
@@ -34,6 +35,7 @@ def test_stable_and_unstable_runs_are_told_apart():
     assert v.max_tilt[0] < 10 * v.tilt0 and v.max_mass_radius[0] < 1
 
 
+@pytest.mark.slow
 def test_rk4_tilt_run_matches_dop853_within_its_richardson_error():
     K = _gains(0.3, (600.0, 600.0))  # between the two boundaries: stable, theorem silent
     y0 = _initial_states(P0, K[None], 0.5, 0.005)
@@ -51,6 +53,7 @@ def test_rk4_tilt_run_matches_dop853_within_its_richardson_error():
     assert err <= 2 * richardson + 1e-10
 
 
+@pytest.mark.slow
 def test_mujoco_model_gives_the_same_tilt_history():
     # Independent implementation (MuJoCo's RK4 on qpos/qvel, hydro callback) vs the batch RK4 on
     # momenta, same step: both are 4th order with errors (w dt)^4 ~ 2e-5 relative at most here,
@@ -94,6 +97,7 @@ def test_bad_simulation_inputs(kw, msg):
         simulate_tilts(P0, K, 0.5, **args)
 
 
+@pytest.mark.slow
 def test_growth_criterion_alone_catches_a_linear_instability():
     # k = 440 N/m, just outside the sharp boundary (458.9 N/m): one real eigenvalue sigma =
     # 0.26 1/s. Over T = 8 s the tilt stays far below the pi/2 limit, so only criterion (a) can

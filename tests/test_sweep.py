@@ -64,6 +64,7 @@ def _tables(spec, tmp_path):
     return out, rows
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("data", [GRID, MONTE_CARLO], ids=["grid", "monte_carlo"])
 def test_identical_tables_on_every_executor(data, tmp_path, local_ray):
     spec = parse_spec(data)
@@ -200,6 +201,7 @@ def test_cli_ray_address_without_a_cluster_is_exit_2(tmp_path, capsys, monkeypat
     assert not (tmp_path / "t.csv").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_pool_and_writes_nothing(tmp_path):
     # Missions of ~2-8 s each (reference model, 20 s) on 2 workers: SIGINT arrives mid-sweep.
     spec = tmp_path / "s.json"
