@@ -45,6 +45,18 @@ def zero_control(t, state: State) -> np.ndarray:
     return np.zeros_like(state.mass_position)
 
 
+def _linear(control, u_ff, r_set, k, d):
+    """Mark ``control`` as the law u = u_ff - K (r_mbar - r_set) - D r_mbar-dot, its gains
+    (each (3,) or (N, 3)) in ``control.linear``: simulate_mujoco can then run it in MuJoCo's C
+    (an affine actuator bias) instead of calling back into Python at every integrator stage."""
+    control.linear = (u_ff, r_set, k, d)
+    return control
+
+
+# The linear law with every gain 0 (which lets MuJoCo's simulate apply it without a callback).
+zero_control.linear = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+
+
 def potential_shaping(K):
     """u_int = -K r_mbar with K = diag(k1, k2, k3) [N/m], shape (3,) or (N, 3) for a batch."""
     k = _gains("controller.K", K)
@@ -52,7 +64,7 @@ def potential_shaping(K):
     def control(t, s: State) -> np.ndarray:
         return -k * s.mass_position
 
-    return control
+    return _linear(control, np.zeros_like(k), np.zeros_like(k), k, np.zeros_like(k))
 
 
 def damped_potential_shaping(K, D):
@@ -62,7 +74,7 @@ def damped_potential_shaping(K, D):
     def control(t, s: State) -> np.ndarray:
         return -k * s.mass_position - d * s.mass_velocity
 
-    return control
+    return _linear(control, np.zeros_like(k), np.zeros_like(k), k, d)
 
 
 def hold_mass(setpoint, feedforward, K, D):
@@ -78,7 +90,7 @@ def hold_mass(setpoint, feedforward, K, D):
     def control(t, s: State) -> np.ndarray:
         return u_ff - k * (s.mass_position - r_set) - d * s.mass_velocity
 
-    return control
+    return _linear(control, u_ff, r_set, k, d)
 
 
 def hold_mass_schedule(schedule, feedforward, K, D):
