@@ -19,6 +19,10 @@
 
 #include "ellipsoid.h"
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define MMH_MAXNUM 36  // most numbers any attribute takes
 
 // Absolute bounds (SI). They keep every derived number and every force finite and normal:
@@ -34,6 +38,9 @@
 #define MMH_MAX_DENSITY 1e6
 #define MMH_MAX_VOLUME 1e19
 #define MMH_MAX_COEFF 1e12
+// - added_inertia entries: |Theta_ij| <= 1e36 (kg m^2, kg m, kg), the scenario's bound on the same
+//   numbers (movingmass.params.INERTIA_MAX): Theta v^2 stays finite below 1e136 m/s.
+#define MMH_MAX_INERTIA 1e36
 // the water column (the same bounds as movingmass.params, where the reasons are written):
 // densities of the profile in [1e-6, 1e6] kg/m^3, |depth| <= 1e5 m, 0 <= eps <= 1e-8 1/Pa
 #define MMH_MIN_PROFILE_DENSITY 1e-6
@@ -42,13 +49,18 @@
 #define MMH_TINY 1e-150
 #define MMH_DEFAULT_GRAVITY 9.81  // |g| [m/s^2] for the check of rho V |g|
 #define MMH_AXIS_TOL 1e-9         // orthonormality of forward_axis and down_axis
+// Default ranges of Leonard & Graver's lift/drag form [rad]: 30 deg (past every steady glide of
+// that form) to 50 deg (past stall), the same decimals as movingmass.params.ALPHA_RANGE/BETA_RANGE.
+#define MMH_RANGE_START 0.5235987755982988
+#define MMH_RANGE_END 0.8726646259971648
 
 static const char* const kAttributes[MMH_NATTRIBUTE] = {
   MMH_ATTR_DENSITY, MMH_ATTR_VOLUME, MMH_ATTR_CENTRE, MMH_ATTR_ADDED_INERTIA,
   MMH_ATTR_DAMPING_LINEAR, MMH_ATTR_DAMPING_QUADRATIC, MMH_ATTR_FORWARD_AXIS, MMH_ATTR_DOWN_AXIS,
   MMH_ATTR_K_D0, MMH_ATTR_K_D, MMH_ATTR_K_BETA, MMH_ATTR_K_L0, MMH_ATTR_K_L, MMH_ATTR_K_MR,
   MMH_ATTR_K_P, MMH_ATTR_K_M0, MMH_ATTR_K_M, MMH_ATTR_K_Q, MMH_ATTR_K_MY, MMH_ATTR_K_R,
-  MMH_ATTR_ENGINE, MMH_ATTR_DENSITY_PROFILE, MMH_ATTR_COMPRESSIBILITY,
+  MMH_ATTR_ALPHA_RANGE, MMH_ATTR_BETA_RANGE, MMH_ATTR_ENGINE, MMH_ATTR_DENSITY_PROFILE,
+  MMH_ATTR_COMPRESSIBILITY,
 };
 
 // the lift/drag coefficient attributes, in mmhHydro.k order
@@ -388,6 +400,14 @@ static int configure_ideal(const mjModel* m, int instance, mmhHydro* h, const ch
                "triangle row by row) or 36 (row-major), got %d", prefix, count);
       return -1;
     }
+    for (int i = 0; i < 36; i++) {
+      if (!(mju_abs(h->theta[i]) <= MMH_MAX_INERTIA)) {
+        snprintf(err, errsz, "%s" MMH_ATTR_ADDED_INERTIA " entries must be at most %g in "
+                 "magnitude, but entry (%d, %d) is %.6g", prefix, MMH_MAX_INERTIA, i / 6, i % 6,
+                 h->theta[i]);
+        return -1;
+      }
+    }
     mjtNum scale, low = min_eigenvalue_scaled(h->theta, &scale);
     // a kinetic energy is never negative; allow the round-off of eigenvalues, 1e-12 of the scale
     if (!isfinite(low) || low < -1e-12 * scale) {
@@ -450,6 +470,22 @@ static int configure_lift(const mjModel* m, int instance, mmhHydro* h, const cha
     }
     if (h->k[i] != 0) h->has_lift = 1;
   }
+  // alpha_range, beta_range: 0 <= start < end <= pi (alpha), pi/2 (beta)
+  static const mjtNum rdef[2] = {MMH_RANGE_START, MMH_RANGE_END};
+  const char* names[2] = {MMH_ATTR_ALPHA_RANGE, MMH_ATTR_BETA_RANGE};
+  const mjtNum top[2] = {M_PI, M_PI / 2};
+  for (int i = 0; i < 2; i++) {
+    mjtNum* r = h->ranges + 2 * i;
+    if (parse_fixed(m, instance, names[i], 2, rdef, 0, top[i], "rad", r, prefix, err, errsz)) {
+      return -1;
+    }
+    if (!(r[0] < r[1])) {
+      snprintf(err, errsz, "%s%s \"%g %g\": the start must be below the end (Leonard & "
+               "Graver's form up to the start, the full envelope from the end on)", prefix,
+               names[i], r[0], r[1]);
+      return -1;
+    }
+  }
   return 0;
 }
 
@@ -496,6 +532,18 @@ static int configure_engine(const mjModel* m, int instance, mmhHydro* h, const c
              "change itself", prefix, name);
     return -1;
   }
+  // The tank's limits: MuJoCo compiles actrange="nan 0.005" and an unlimited activation; either
+  // lets dV run anywhere (a displaced volume V + dV <= 0 is no hull). The scenario's rule
+  // (movingmass.params.BuoyancyEngine.check_hull): -V < dV_min < dV_max <= V.
+  const mjtNum* r = m->actuator_actrange + 2 * a;
+  if (!m->actuator_actlimited[a] || !isfinite(r[0]) || !isfinite(r[1]) || !(r[0] < r[1]) ||
+      !(r[0] > -h->volume) || !(r[1] <= h->volume)) {
+    snprintf(err, errsz, "%s" MMH_ATTR_ENGINE " \"%s\": the actuator's actrange (the tank's "
+             "limits dV_min dV_max [m^3]) must be limited (actlimited=\"true\") with -V < dV_min < "
+             "dV_max <= V = %.6g m^3, got %s\"%.6g %.6g\"", prefix, name, h->volume,
+             m->actuator_actlimited[a] ? "" : "an unlimited activation, actrange ", r[0], r[1]);
+    return -1;
+  }
   const mjtNum* p = m->site_pos + 3 * site;
   for (int i = 0; i < 3; i++) {
     if (!(fabs(p[i]) <= MMH_MAX_LENGTH)) {
@@ -508,6 +556,20 @@ static int configure_engine(const mjModel* m, int instance, mmhHydro* h, const c
   h->engine_act = m->actuator_actadr[a];
   h->engine_site = site;
   return 0;
+}
+
+// The numbers that tell a rigid M from an augmented one (mmh_hydro_mass_state). The free joint's
+// linear block of the rigid M is (subtree mass) I + diag(armature): its trace is trace_rigid, up
+// to the round-off of summing the bodies' masses in another order; J^T Theta J adds R T22 R^T,
+// whose trace is tr(T22) for every orientation R. The allowance, 1e-9 of the larger trace, is
+// ~1e6 times that round-off; below 100 allowances tr(T22) cannot be told from it (e.g. a hull
+// with no added mass along any axis), and compute then always rebuilds M (today's path).
+static void configure_mass_check(const mjModel* m, mmhHydro* h) {
+  h->trace_rigid = 3 * m->body_subtreemass[h->body];
+  for (int i = 0; i < 3; i++) h->trace_rigid += m->dof_armature[h->dofadr + i];
+  h->trace_added = h->theta[3 * 6 + 3] + h->theta[4 * 6 + 4] + h->theta[5 * 6 + 5];
+  h->trace_tol = 1e-9 * (h->trace_rigid + h->trace_added);
+  if (!(isfinite(h->trace_tol) && h->trace_added > 100 * h->trace_tol)) h->trace_tol = 0;
 }
 
 // integral_{d_0}^{d} rho(s) ds of the profile [kg/m^2] and rho(d), the profile's end values held
@@ -615,69 +677,113 @@ int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, 
       configure_column(m, instance, h, prefix, err, errsz)) {
     return -1;
   }
+  configure_mass_check(m, h);
   return 0;
 }
 
 //---------------------------------- physics -------------------------------------------------------
 
+// a[0] b[0] + a[sa] b[sb] + a[2 sa] b[2 sb], summed from 0 in that order (as a loop would)
+static inline mjtNum dot3_strided(const mjtNum* a, int sa, const mjtNum* b, int sb) {
+  mjtNum acc = 0;
+  acc += a[0] * b[0];
+  acc += a[sa] * b[sb];
+  acc += a[2 * sa] * b[2 * sb];
+  return acc;
+}
+
+// The stored lower triangle of A = J^T Theta J, entry (r, c) at madr[r (r + 1) / 2 + c], r >= c, in
+// the (lin, ang) order of the free joint:
+//   A_lin,lin = R T22 R^T (rows 0-2),  A_ang,lin = T12 R^T = (R T21)^T,  A_ang,ang = T11 (rows 3-5).
+// Only the 21 stored entries are computed, each once and in the same operations as the full 6x6
+// product (so bit for bit its entries): 72 multiplications.
 void mmh_hydro_add_mass(const mjModel* m, mjData* d, const mmhHydro* h) {
-  const mjtNum* R = d->xmat + 9 * h->body;  // body -> world
+  const mjtNum* R = d->xmat + 9 * h->body;  // body -> world; row r of R at R + 3 r
   const mjtNum* T = h->theta;
-  mjtNum a[36];  // A = J^T Theta J on the free joint's dofs (lin, ang)
-  mjtNum t22rt[9], t21[9];
+  mjtNum* M = d->M;
+  const int* adr = h->madr;
+  mjtNum t22rt[9];  // T22 R^T: (r, c) = row r of T22 . row c of R
   for (int r = 0; r < 3; r++) {
-    for (int c = 0; c < 3; c++) {
-      mjtNum acc = 0;  // (T22 R^T)_rc
-      for (int q = 0; q < 3; q++) acc += T[(3 + r) * 6 + 3 + q] * R[c * 3 + q];
-      t22rt[r * 3 + c] = acc;
-      t21[r * 3 + c] = T[(3 + r) * 6 + c];
+    for (int c = 0; c < 3; c++) t22rt[r * 3 + c] = dot3_strided(T + (3 + r) * 6 + 3, 1, R + c * 3, 1);
+  }
+  for (int r = 0; r < 3; r++) {
+    for (int c = 0; c <= r; c++) {  // A_lin,lin (r, c) = row r of R . column c of T22 R^T
+      M[adr[r * (r + 1) / 2 + c]] += dot3_strided(R + r * 3, 1, t22rt + c, 3);
     }
   }
   for (int r = 0; r < 3; r++) {
-    for (int c = 0; c < 3; c++) {
-      mjtNum ll = 0, la = 0;
-      for (int q = 0; q < 3; q++) {
-        ll += R[r * 3 + q] * t22rt[q * 3 + c];  // R T22 R^T
-        la += R[r * 3 + q] * t21[q * 3 + c];    // R T21
-      }
-      a[r * 6 + c] = ll;
-      a[r * 6 + 3 + c] = la;
-      a[(3 + c) * 6 + r] = la;                       // A_ang,lin = T12 R^T = (R T21)^T
-      a[(3 + r) * 6 + 3 + c] = T[r * 6 + c];         // T11
+    int row = (3 + r) * (4 + r) / 2;  // first stored entry of row 3 + r
+    for (int c = 0; c < 3; c++) {     // A_ang,lin (r, c) = (R T21)_cr = row c of R . column r of T21
+      M[adr[row + c]] += dot3_strided(R + c * 3, 1, T + 3 * 6 + r, 6);
     }
+    for (int c = 0; c <= r; c++) M[adr[row + 3 + c]] += T[r * 6 + c];  // A_ang,ang = T11
   }
-  int n = 0;
-  for (int r = 0; r < 6; r++) {
-    for (int c = 0; c <= r; c++) d->M[h->madr[n++]] += a[r * 6 + c];
-  }
+}
+
+int mmh_hydro_mass_state(const mjData* d, const mmhHydro* h) {
+  if (h->trace_tol == 0) return MMH_M_UNKNOWN;
+  // madr[0], madr[2], madr[5]: the diagonal entries (0, 0), (1, 1), (2, 2) of the lower triangle
+  mjtNum trace = d->M[h->madr[0]] + d->M[h->madr[2]] + d->M[h->madr[5]];
+  if (mju_abs(trace - h->trace_rigid) <= h->trace_tol) return MMH_M_RIGID;
+  if (mju_abs(trace - h->trace_rigid - h->trace_added) <= h->trace_tol) return MMH_M_AUGMENTED;
+  return MMH_M_UNKNOWN;
+}
+
+// Inline 3- and 6-vector arithmetic for the per-call terms: MuJoCo's mju_* helpers are library
+// calls, which cost more than these few operations. Each does the operations of its mju_*
+// namesake in the same order (so the forces are bit for bit those computed with them):
+// a x b; R v; v . w summed as mju_dot sums 6 terms ((p0 + p2) + (p1 + p3)) + (p4 + p5).
+static inline void cross3(mjtNum res[3], const mjtNum a[3], const mjtNum b[3]) {
+  mjtNum r0 = a[1] * b[2] - a[2] * b[1], r1 = a[2] * b[0] - a[0] * b[2];
+  mjtNum r2 = a[0] * b[1] - a[1] * b[0];
+  res[0] = r0;
+  res[1] = r1;
+  res[2] = r2;
+}
+
+static inline mjtNum dot6(const mjtNum a[6], const mjtNum b[6]) {
+  mjtNum p0 = 0, p1 = 0, p2 = 0, p3 = 0;  // mju_dot's four partial sums, each from 0
+  p0 += a[0] * b[0];
+  p1 += a[1] * b[1];
+  p2 += a[2] * b[2];
+  p3 += a[3] * b[3];
+  mjtNum res = (p0 + p2) + (p1 + p3);
+  return res + (a[4] * b[4] + a[5] * b[5]);
+}
+
+// res = T v for a row-major 6x6 T (mju_mulMatVec(res, T, v, 6, 6))
+static inline void mul6(mjtNum res[6], const mjtNum T[36], const mjtNum v[6]) {
+  for (int r = 0; r < 6; r++) res[r] = dot6(T + 6 * r, v);
 }
 
 // qfrc += (R f, tau) for a body wrench (tau, f) about the body origin
 static void add_body_wrench(mjtNum* qfrc, const mjtNum* R, const mjtNum tau[3], const mjtNum f[3]) {
-  mjtNum fw[3];
-  mju_mulMatVec3(fw, R, f);
-  mju_addTo3(qfrc, fw);
-  mju_addTo3(qfrc + 3, tau);
+  for (int i = 0; i < 3; i++) {
+    qfrc[i] += R[3 * i] * f[0] + R[3 * i + 1] * f[1] + R[3 * i + 2] * f[2];
+    qfrc[3 + i] += tau[i];
+  }
 }
 
 // Kirchhoff/Munk and J-dot terms on the twist relative to the water, xi_r = (Omega, v_r)
 static void add_ideal(mjtNum* qfrc, const mjtNum* R, const mjtNum* T, const mjtNum xi[6]) {
   // fluid momenta (Pi_f, P_f) = Theta xi_r
   mjtNum mom[6], w[6] = {0}, jdot[6];
-  mju_mulMatVec(mom, T, xi, 6, 6);
+  mul6(mom, T, xi);
 
   // -Theta Jdot qdot = Theta (0, Omega x v_r)
-  mju_cross(w + 3, xi, xi + 3);
-  mju_mulMatVec(jdot, T, w, 6, 6);
+  cross3(w + 3, xi, xi + 3);
+  mul6(jdot, T, w);
 
   // tau = Pi_f x Omega + P_f x v_r + jdot_ang;  f = P_f x Omega + jdot_lin
   mjtNum tau[3], f[3], tmp[3];
-  mju_cross(tau, mom, xi);
-  mju_cross(tmp, mom + 3, xi + 3);
-  mju_addTo3(tau, tmp);
-  mju_addTo3(tau, jdot);
-  mju_cross(f, mom + 3, xi);
-  mju_addTo3(f, jdot + 3);
+  cross3(tau, mom, xi);
+  cross3(tmp, mom + 3, xi + 3);
+  cross3(f, mom + 3, xi);
+  for (int i = 0; i < 3; i++) {
+    tau[i] += tmp[i];
+    tau[i] += jdot[i];
+    f[i] += jdot[3 + i];
+  }
   add_body_wrench(qfrc, R, tau, f);
 }
 
@@ -690,7 +796,19 @@ static void add_damping(mjtNum* qfrc, const mjtNum* R, const mmhHydro* h, const 
   add_body_wrench(qfrc, R, wr, wr + 3);
 }
 
-// Leonard & Graver's lift, drag, side force and moments in the current frame (alpha, beta)
+// Leonard & Graver's share of the lift/drag wrench at |x|: 1 up to start, 0 from end on, and
+// 1 - S(t) between, t = (|x| - start) / (end - start), S(t) = 35 t^4 - 84 t^5 + 70 t^6 - 20 t^7
+// (S and its first three derivatives continuous: the blend is C3)
+static mjtNum blend_weight(mjtNum x, mjtNum start, mjtNum end) {
+  mjtNum t = (fabs(x) - start) / (end - start);
+  if (t <= 0) return 1;
+  if (t >= 1) return 0;
+  return 1 - t * t * t * t * (35 + t * (-84 + t * (70 - 20 * t)));
+}
+
+// Lift, drag, side force and moments at every angle (docs/hydrodynamics.md section 7): Leonard &
+// Graver's form in the flow frame (alpha, beta) inside alpha_range/beta_range's starts, the
+// full-envelope form past their ends, a C3 blend between
 static void add_lift(mjtNum* qfrc, const mjtNum* R, const mmhHydro* h, const mjtNum xi[6]) {
   const mjtNum *f = h->axes, *s = h->axes + 3, *n = h->axes + 6, *k = h->k;
   const mjtNum* vr = xi + 3;
@@ -701,29 +819,46 @@ static void add_lift(mjtNum* qfrc, const mjtNum* R, const mmhHydro* h, const mjt
   mjtNum vfn = mju_sqrt(vf * vf + vn * vn);
   mjtNum alpha = atan2(vn, vf), beta = atan2(vs, vfn), v2 = speed * speed;
   mjtNum omf = mju_dot3(xi, f), oms = mju_dot3(xi, s), omn = mju_dot3(xi, n);
+  mjtNum w = blend_weight(alpha, h->ranges[0], h->ranges[1]) *
+             blend_weight(beta, h->ranges[2], h->ranges[3]);
+  mjtNum fb[3] = {0, 0, 0}, tb[3] = {0, 0, 0};  // (F_f, F_s, F_n), (T_f, T_s, T_n)
 
-  mjtNum drag = (k[MMH_K_D0] + k[MMH_K_D] * alpha * alpha) * v2;
-  mjtNum side = k[MMH_K_BETA] * beta * v2;
-  mjtNum lift = (k[MMH_K_L0] + k[MMH_K_L] * alpha) * v2;
-  mjtNum t1 = (k[MMH_K_MR] * beta + k[MMH_K_P] * omf) * v2;
-  mjtNum t2 = (k[MMH_K_M0] + k[MMH_K_M] * alpha + k[MMH_K_Q] * oms) * v2;
-  mjtNum t3 = (k[MMH_K_MY] * beta + k[MMH_K_R] * omn) * v2;
+  if (w > 0) {  // Leonard & Graver's
+    mjtNum drag = (k[MMH_K_D0] + k[MMH_K_D] * alpha * alpha) * v2;
+    mjtNum side = k[MMH_K_BETA] * beta * v2;
+    mjtNum lift = (k[MMH_K_L0] + k[MMH_K_L] * alpha) * v2;
+    mjtNum t1 = (k[MMH_K_MR] * beta + k[MMH_K_P] * omf) * v2;
+    mjtNum t2 = (k[MMH_K_M0] + k[MMH_K_M] * alpha + k[MMH_K_Q] * oms) * v2;
+    mjtNum t3 = (k[MMH_K_MY] * beta + k[MMH_K_R] * omn) * v2;
 
-  // cos and sin of alpha and beta from the velocity itself (no trigonometric calls)
-  mjtNum ca, sa, cb = vfn / speed, sbt = vs / speed;
-  if (vfn > 0) {
-    ca = vf / vfn;
-    sa = vn / vfn;
-  } else {  // v_r along +-s: alpha = atan2(+-0, +-0) is 0 or +-pi
-    ca = cos(alpha);
-    sa = sin(alpha);
+    // cos and sin of alpha and beta from the velocity itself (no trigonometric calls; w > 0
+    // means |beta| < pi/2, so vfn > 0)
+    mjtNum ca = vf / vfn, sa = vn / vfn, cb = vfn / speed, sbt = vs / speed;
+    mjtNum rbc[9] = {ca * cb, -ca * sbt, -sa,
+                     sbt, cb, 0,
+                     sa * cb, -sa * sbt, ca};
+    mjtNum fc[3] = {-drag, side, -lift}, tc[3] = {t1, t2, t3};
+    mju_mulMatVec3(fb, rbc, fc);
+    mju_mulMatVec3(tb, rbc, tc);
   }
-  mjtNum rbc[9] = {ca * cb, -ca * sbt, -sa,
-                   sbt, cb, 0,
-                   sa * cb, -sa * sbt, ca};
-  mjtNum fc[3] = {-drag, side, -lift}, tc[3] = {t1, t2, t3}, fb[3], tb[3];
-  mju_mulMatVec3(fb, rbc, fc);  // (F_f, F_s, F_n)
-  mju_mulMatVec3(tb, rbc, tc);  // (T_f, T_s, T_n)
+  if (w < 1) {  // the full envelope, polynomial in u = v_r / V (smooth at every angle), blended in
+    mjtNum uf = vf / speed, us = vs / speed, un = vn / speed;
+    mjtNum e2[3] = {-uf * us, 1 - us * us, -un * us};
+    mjtNum drag = k[MMH_K_D0] + k[MMH_K_D] * un * un;
+    mjtNum side = k[MMH_K_BETA] * us, lift = uf * (k[MMH_K_L0] + k[MMH_K_L] * un);
+    mjtNum roll = k[MMH_K_MR] * us, pitch = k[MMH_K_M0] * uf + k[MMH_K_M] * un;
+    mjtNum yaw = k[MMH_K_MY] * us;
+    mjtNum fe[3] = {-drag * uf + side * e2[0] + lift * un,
+                    -drag * us + side * e2[1],
+                    -drag * un + side * e2[2] - lift * uf};
+    mjtNum te[3] = {roll * uf + pitch * e2[0] - yaw * un + k[MMH_K_P] * omf,
+                    roll * us + pitch * e2[1] + k[MMH_K_Q] * oms,
+                    roll * un + pitch * e2[2] + yaw * uf + k[MMH_K_R] * omn};
+    for (int i = 0; i < 3; i++) {
+      fb[i] = w * fb[i] + (1 - w) * fe[i] * v2;
+      tb[i] = w * tb[i] + (1 - w) * te[i] * v2;
+    }
+  }
   mjtNum force[3], torque[3];
   mju_mulMatTVec3(force, h->axes, fb);  // F_f f + F_s s + F_n n (rows of axes are f, s, n)
   mju_mulMatTVec3(torque, h->axes, tb);
@@ -882,11 +1017,61 @@ static int hydro_nstate(const mjModel* m, int instance) {
 
 // MuJoCo calls init for every new mjData, and the compiler makes one while compiling, so a bad
 // configuration fails the compile with this message. Nothing is stored: plugin_data stays 0.
+// The largest timestep at which the explicit integration of the linear damping can be stable, or
+// 0 when there is none. A component D_i on the hull (and its children) decays at the rate
+// lambda = D_i / M_i, M_i the inertia in that component: the largest eigenvalue of M^-1 D is at
+// least D_i / M_ii, and M_ii is at most the subtree's mass (linear components) or the sum over its
+// bodies of (largest principal moment + mass x distance^2) with each distance bounded by the sum
+// of the frame offsets up the tree (angular components), plus Theta_ii. So the rate used here is a
+// lower bound of the fastest one, and a step refused here is unstable for certain. RK4 is stable
+// on the negative real axis up to h lambda = 2.785; Euler and the implicit integrators, which
+// integrate plugin forces explicitly, up to 2 (docs/reliability.md, "The step").
+static mjtNum damping_step_limit(const mjModel* m, const mmhHydro* h, int* component,
+                                 mjtNum* rate) {
+  mjtNum lin = m->body_subtreemass[h->body], ang = 0;
+  for (int b = h->body; b < m->nbody; b++) {
+    int a = b;
+    mjtNum dist = mju_norm3(m->body_ipos + 3 * b);
+    while (a != h->body && a > 0) {
+      dist += mju_norm3(m->body_pos + 3 * a);
+      a = m->body_parentid[a];
+    }
+    if (a != h->body) continue;  // not in the hull's subtree
+    const mjtNum* in = m->body_inertia + 3 * b;
+    ang += mju_max(in[0], mju_max(in[1], in[2])) + m->body_mass[b] * dist * dist;
+  }
+  *rate = 0;
+  *component = -1;
+  for (int i = 0; i < 6; i++) {
+    mjtNum mass = (i < 3 ? ang : lin) + h->theta[7 * i];
+    if (h->damping_linear[i] > 0 && mass > 0 && h->damping_linear[i] / mass > *rate) {
+      *rate = h->damping_linear[i] / mass;
+      *component = i;
+    }
+  }
+  if (*rate == 0) return 0;
+  return (m->opt.integrator == mjINT_RK4 ? 2.785 : 2.0) / *rate;
+}
+
 static int hydro_init(const mjModel* m, mjData* d, int instance) {
   char err[1000];
   mmhHydro h;
   if (mmh_hydro_configure(m, instance, &h, err, sizeof(err))) {
     mju_warning("%s", err);
+    return -1;
+  }
+  // Checked once, at compile time, against the compiled timestep (not in configure: a later
+  // change of opt.timestep must not make the per-thread cache skip the instance).
+  int component;
+  mjtNum rate, limit = damping_step_limit(m, &h, &component, &rate);
+  if (limit > 0 && m->opt.timestep > limit) {
+    const char* name = mj_id2name(m, mjOBJ_BODY, h.body);
+    mju_warning("movingmass.hydrodynamics on body '%s': " MMH_ATTR_DAMPING_LINEAR " component %d "
+                "= %g decays at a rate of at least %.3g 1/s, which needs timestep <= %.3g s for "
+                "%s; the model's timestep is %g s (lower the damping or the timestep)",
+                name ? name : "?", component, h.damping_linear[component], rate, limit,
+                m->opt.integrator == mjINT_RK4 ? "RK4 (h lambda <= 2.785)" :
+                "an explicit step of the plugin's forces (h lambda <= 2)", m->opt.timestep);
     return -1;
   }
   d->plugin_data[instance] = 0;
@@ -903,19 +1088,38 @@ static void hydro_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_dat
 }
 
 // mj_passive calls the passive plugins one after the other in instance order (after MuJoCo's own
-// springs, dampers, fluid and mjcb_passive). The model's first instance of this plugin rebuilds
-// M from the composite rigid-body inertia (mj_makeM; so the stage is idempotent when
-// mj_forwardSkip re-runs it without the position stage), adds J^T Theta J for every instance, and
-// factors M once (and re-projects the constraints with it); every instance then adds its own
-// forces. No instance ever wipes another's augmentation, and the factor qLD that
-// mj_fwdAcceleration and the integrators use includes all of them.
+// springs, dampers, fluid and mjcb_passive). The model's first instance of this plugin makes M
+// the composite rigid-body inertia plus J^T Theta J of every instance, factors it once (and
+// re-projects the constraints with the new factor); every instance then adds its own forces. No
+// instance ever wipes another's augmentation, and the factor qLD that mj_fwdAcceleration and the
+// integrators use includes all of them.
+//
+// M is usually still the rigid one that mj_fwdPosition has just built and factored: then the
+// block is added to it as it is. When the passive stage runs again without the position stage
+// (mj_forwardSkip(mjSTAGE_POS), finite differences) M already holds the augmentation: then M is
+// rebuilt first (mj_makeM), so that the stage is idempotent. The plugin keeps no state to tell
+// the two apart: it reads the trace of each free joint's linear block in M itself
+// (mmh_hydro_mass_state). Only if every instance's block is rigid is the rebuild skipped; when
+// the trace says neither (something else changed M, or tr(Theta22) is too small to tell), M is
+// rebuilt, as it always was before. Both ways M and qLD are bit for bit the same: the skipped
+// mj_makeM would rebuild exactly the M that mj_fwdPosition built.
 static void hydro_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   const mmhHydro* h = lookup(m, instance);
   if (!h) return;
   if (h->first) {
-    mj_makeM(m, d);
+    int rigid = mmh_hydro_mass_state(d, h) == MMH_M_RIGID, others = 0;
+    for (int i = instance + 1; rigid && i < m->nplugin; i++) {
+      if (m->plugin[i] != m->plugin[instance]) continue;
+      const mmhHydro* hi = lookup(m, i);
+      if (hi) rigid = mmh_hydro_mass_state(d, hi) == MMH_M_RIGID;
+      others = 1;
+    }
+    if (others) {
+      h = lookup(m, instance);  // the other lookups may have replaced it
+      if (!h) return;
+    }
+    if (!rigid) mj_makeM(m, d);
     mmh_hydro_add_mass(m, d, h);
-    int others = 0;
     for (int i = instance + 1; i < m->nplugin; i++) {
       if (m->plugin[i] != m->plugin[instance]) continue;
       const mmhHydro* hi = lookup(m, i);

@@ -27,19 +27,21 @@ import numpy as np
 
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
 from movingmass.errors import short as _short
-from movingmass.params import _vector, compressibility as _compressibility, density_profile as _profile
+from movingmass.params import (ALPHA_RANGE, BETA_RANGE, COEFFICIENT_MAX, INERTIA_MAX, _angle_range,
+                               _vector, compressibility as _compressibility,
+                               density_profile as _profile)
 
 __all__ = ["PLUGIN_NAME", "TEXT_PREFIX", "COEFFICIENTS", "ATTRIBUTES", "HydroDescription",
            "hull_carrier"]
 
 PLUGIN_NAME = "movingmass.hydrodynamics"
 TEXT_PREFIX = "movingmass_hydro:"
-# Lift/drag coefficients of Leonard & Graver (GLIDER.md section 3), in the attribute order.
+# Lift/drag coefficients of Leonard & Graver (docs/hydrodynamics.md section 7), in the attribute order.
 COEFFICIENTS = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                 "K_MY", "K_r")
 ATTRIBUTES = ("density", "volume", "centre", "added_inertia", "damping_linear",
-              "damping_quadratic", "forward_axis", "down_axis", *COEFFICIENTS, "engine",
-              "density_profile", "compressibility")
+              "damping_quadratic", "forward_axis", "down_axis", *COEFFICIENTS, "alpha_range",
+              "beta_range", "engine", "density_profile", "compressibility")
 AUTO = "auto"
 # A plain decimal number: what both readers accept (no hexadecimal, inf, nan or underscores).
 _DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
@@ -49,7 +51,8 @@ _DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 MAX_LENGTH = 1e6          # m
 MAX_DENSITY = 1e6         # kg/m^3
 MAX_VOLUME = 1e19         # m^3
-MAX_COEFFICIENT = 1e12    # damping and lift/drag coefficients, SI
+MAX_COEFFICIENT = COEFFICIENT_MAX   # damping and lift/drag coefficients, SI (the scenario's)
+MAX_INERTIA = INERTIA_MAX           # largest |entry| of added_inertia (the scenario's)
 MIN_POSITIVE = 1e-150     # smallest non-zero magnitude: its square must not underflow
 AXIS_TOL = 1e-9           # unit and orthogonal axes: printed with 17 digits, exact to ~1e-16
 SYMMETRY_RTOL = 1e-12     # round-off of a symmetric product, as VehicleParams
@@ -69,10 +72,13 @@ class HydroDescription:
     damping_linear, damping_quadratic: (6,) Fossen's D_lin [N m s/rad | N s/m] and D_quad
     [N m s^2/rad^2 | N s^2/m^2], (Omega, v) order, >= 0; forward_axis, down_axis: (3,) the
     orthonormal axes f, n of the lift/drag model; coefficients: (12,) in COEFFICIENTS order
-    (GLIDER.md units); engine: name of the buoyancy engine's actuator ("" = none);
-    density_profile: None or (n, 2) [[depth m, density kg/m^3]] (the buoyancy's density; depth
-    = -z) and compressibility: eps [1/Pa] (the hull's volume V (1 - eps p)), with the rules of
-    :func:`movingmass.params.density_profile` and :func:`movingmass.params.compressibility`.
+    (Leonard & Graver's units); alpha_range, beta_range: (2,) [rad] (start, end), Leonard &
+    Graver's form up to start, the full-envelope form from end on, 0 <= start < end <= pi (alpha)
+    or pi/2 (beta) (docs/hydrodynamics.md section 7); engine: name of the buoyancy engine's
+    actuator ("" = none); density_profile: None or (n, 2) [[depth m, density kg/m^3]] (the
+    buoyancy's density; depth = -z) and compressibility: eps [1/Pa] (the hull's volume
+    V (1 - eps p)), with the rules of :func:`movingmass.params.density_profile` and
+    :func:`movingmass.params.compressibility`.
 
     Raises ValueError naming the attribute for any value outside these rules.
     """
@@ -87,6 +93,8 @@ class HydroDescription:
     down_axis: np.ndarray = (0.0, 0.0, 1.0)
     coefficients: np.ndarray = (0.0,) * 12
     engine: str = ""
+    alpha_range: np.ndarray = ALPHA_RANGE
+    beta_range: np.ndarray = BETA_RANGE
     density_profile: np.ndarray | None = None
     compressibility: float = 0.0
 
@@ -115,9 +123,9 @@ class HydroDescription:
             if low < -SYMMETRY_RTOL:
                 raise ValueError(f"added_inertia must be positive semi-definite, but its smallest "
                                  f"eigenvalue is {low * scale:.6g}")
-            if scale > self.density * MAX_LENGTH ** 5:
-                raise ValueError(f"added_inertia entries must be at most rho L^5 = "
-                                 f"{self.density * MAX_LENGTH ** 5:g}, got {scale:g}")
+            if scale > MAX_INERTIA:
+                raise ValueError(f"added_inertia entries must be at most {MAX_INERTIA:g} in "
+                                 f"magnitude, got {scale:g}")
         set_("added_inertia", theta)
         for name in ("damping_linear", "damping_quadratic"):
             d = _array(name, getattr(self, name), (6,))
@@ -142,6 +150,8 @@ class HydroDescription:
             raise ValueError(f"lift/drag coefficient {COEFFICIENTS[int(np.abs(k).argmax())]} must be at "
                              f"most {MAX_COEFFICIENT:g} in magnitude, got {np.abs(k).max():g}")
         set_("coefficients", k)
+        set_("alpha_range", _angle_range("alpha_range", self.alpha_range, math.pi))
+        set_("beta_range", _angle_range("beta_range", self.beta_range, math.pi / 2))
         if not isinstance(self.engine, str) or any(c in self.engine for c in ";= \t\n"):
             raise ValueError(f"engine must be an actuator name without blanks, '=' or ';', "
                              f"got {_short(self.engine)}")
@@ -160,7 +170,7 @@ class HydroDescription:
         return self.density * self.volume
 
     def coefficient(self, name: str) -> float:
-        """One lift/drag coefficient by its GLIDER.md name."""
+        """One lift/drag coefficient by its name (COEFFICIENTS)."""
         return float(self.coefficients[COEFFICIENTS.index(name)])
 
     @functools.cached_property
@@ -190,7 +200,8 @@ class HydroDescription:
         lift = getattr(params, "lift_drag", None)
         if lift is not None:
             kwargs.update(forward_axis=lift.forward_axis, down_axis=lift.down_axis,
-                          coefficients=[lift.coefficients.get(k, 0.0) for k in COEFFICIENTS])
+                          coefficients=[lift.coefficients.get(k, 0.0) for k in COEFFICIENTS],
+                          alpha_range=lift.alpha_range, beta_range=lift.beta_range)
         return cls(**kwargs)
 
     def config(self) -> dict[str, str]:
@@ -212,6 +223,9 @@ class HydroDescription:
         for name, value in zip(COEFFICIENTS, self.coefficients):
             if value:
                 out[name] = num(value)
+        for name, default in (("alpha_range", ALPHA_RANGE), ("beta_range", BETA_RANGE)):
+            if np.any(getattr(self, name) != default):
+                out[name] = num(getattr(self, name))
         if self.engine:
             out["engine"] = self.engine
         if self.density_profile is not None:
@@ -285,6 +299,8 @@ class HydroDescription:
                    forward_axis=numbers("forward_axis", 3, [1.0, 0.0, 0.0]),
                    down_axis=numbers("down_axis", 3, [0.0, 0.0, 1.0]),
                    coefficients=[numbers(k, 1, [0.0])[0] for k in COEFFICIENTS],
+                   alpha_range=numbers("alpha_range", 2, list(ALPHA_RANGE)),
+                   beta_range=numbers("beta_range", 2, list(BETA_RANGE)),
                    engine=config.get("engine", "").strip(), density_profile=profile,
                    compressibility=numbers("compressibility", 1, [0.0])[0])
 
