@@ -1,5 +1,5 @@
 // Added inertia of a rigid ellipsoid in an ideal fluid (Lamb, Hydrodynamics, arts. 114-115, 373).
-// The C twin of src/movingmass/hydro.py; the two agree to ~1e-13 relative.
+// The C twin of src/movingmass/added_inertia.py; the two agree to ~1e-13 relative.
 //
 // 6x6 matrices are row-major, ordered (Omega, v): blocks [[T11, T12], [T21, T22]] acting on the
 // body twist (angular, linear) at a frame's origin, in that frame's axes.

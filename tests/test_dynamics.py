@@ -107,7 +107,7 @@ def test_equilibrium_9_is_a_fixed_point_of_both_cases(speed):
         np.testing.assert_allclose(dy[:3], [0.0, 0.0, -speed], atol=1e-15)
         assert np.abs(dy[3:7]).max() == 0.0
     y1 = D.state_to_case1(s, a)
-    # (9) as printed, with NOTES.md point 4: P~_e = (m_b + Theta_22,3) v e3.
+    # (9) as printed, read as Case 1 (docs/model.md, "Default parameters"): P~_e = (m_b + Theta_22,3) v e3.
     np.testing.assert_allclose(y1[10:13], [0, 0, (p.hull_mass + p.theta[5, 5]) * speed], rtol=1e-14)
     np.testing.assert_allclose(y1[16:19], [0, 0, p.moving_mass * speed], rtol=1e-14)
 

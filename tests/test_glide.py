@@ -1,6 +1,6 @@
 """Steady glides (movingmass.analysis.glide) and the ``movingmass glide`` command.
 
-The ROGUE table of GLIDER.md section 5 (Leonard & Graver 2001) to the digits printed, the closed
+The ROGUE table of Leonard & Graver 2001 (docs/glider.md, "Steady glides") to the digits printed, the closed
 forms of section 4 against the root solve of the full vector field, the inverse direction, the
 refusals, and the command's contract.
 """
@@ -27,7 +27,7 @@ from movingmass.scenario import load_scenario
 SCENARIO = data_dir("scenarios") / "rogue_glide.json"
 ROGUE = load_scenario(SCENARIO).vehicle
 
-# GLIDER.md section 5: xi [deg], V [m/s] -> alpha [deg], theta [deg], m0 [kg], r_p1 [cm] (r_p3 = 4 cm).
+# Leonard & Graver 2001: xi [deg], V [m/s] -> alpha [deg], theta [deg], m0 [kg], r_p1 [cm] (r_p3 = 4 cm).
 TABLE = [(-30.0, 0.30, 6.26, -23.74, 0.354, 0.41), (-45.0, 0.37, 3.44, -41.56, 0.363, 2.17)]
 
 

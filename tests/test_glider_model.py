@@ -1,4 +1,4 @@
-"""models/glider (ROGUE, GLIDER.md section 5): the MJCF against its scenario, and the glide in MuJoCo.
+"""models/glider (ROGUE, Leonard & Graver 2001): the MJCF against its scenario, and the glide in MuJoCo.
 
 * build_model(scenario.vehicle, "plugin", model="glider") reproduces glider.xml's numbers (every
   physical number, the plugin's configuration included), and load_model checks the file against
@@ -54,7 +54,7 @@ def test_build_model_reproduces_glider_xml(scenario):
     for f in dataclasses.fields(HydroDescription):
         a, b = getattr(hb, f.name), getattr(hs, f.name)
         assert (a == b) if isinstance(a, str) else np.array_equal(a, b), f.name
-    # The numbers GLIDER.md gives, as the plugin reads them.
+    # The numbers Leonard & Graver publish, as the plugin reads them.
     assert hs.density == 1000.0 and hs.volume == 11.22e-3 and hs.engine == "pump"
     np.testing.assert_array_equal(np.diag(hs.added_inertia)[3:], [2.0, 8.27, 14.0])
     k = dict(zip(("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q", "K_MY", "K_r"),

@@ -28,7 +28,7 @@ def test_hull_inertia_default_is_a_solid_ellipsoid_about_its_cg():
     np.testing.assert_allclose(p.hull_inertia_cg, solid_ellipsoid_inertia(p.semi_axes, p.hull_mass), rtol=1e-14)
     # Parallel axis theorem: about the origin the inertia is J_cg - m_b hat(r_g)^2.
     np.testing.assert_allclose(p.J_b, p.hull_inertia_cg - p.hull_mass * hat(rg) @ hat(rg), rtol=1e-14)
-    # Case 1 coupling block m_b hat(r_g) appears (NOTES.md point 1).
+    # Case 1 coupling block m_b hat(r_g) appears (the paper's printed Case 1 momenta omit it: docs/model.md, "Equations implemented").
     np.testing.assert_allclose(p.M1[:3, 3:6], p.hull_mass * hat(rg), rtol=1e-15)
 
 

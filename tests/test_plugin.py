@@ -1,7 +1,7 @@
 """The native engine plugin movingmass.hydrodynamics (mjplugin/) against independent computations.
 
-- a numpy implementation of SPEC_HYDRO.md written here (mass matrix and passive forces at random
-  states), and the Python callback backend (movingmass.mujoco.callback): a twin model each;
+- a numpy implementation of docs/hydrodynamics.md written here (mass matrix and passive forces at
+  random states), and the Python callback backend (movingmass.mujoco.callback): a twin model each;
 - conservation of energy, linear and angular momentum of the free vehicle (no gravity), and the
   paper's equations (2) integrated by DOP853 (movingmass.reference.equations / integrate);
 - "auto" configuration against movingmass.added_inertia's numbers; two vehicles in one model;
@@ -85,7 +85,7 @@ def body_rotation(d, body) -> np.ndarray:
     return d.xmat[body].reshape(3, 3).copy()
 
 
-# ----- numpy implementation of SPEC_HYDRO.md --------------------------------------------------
+# ----- numpy implementation of docs/hydrodynamics.md ------------------------------------------
 
 def spec_added_mass(theta, R):
     """A = J^T Theta J (6x6 on the free joint's (lin, ang) dofs), J = [[0, I], [R^T, 0]]."""

@@ -1,7 +1,7 @@
 """movingmass.mujoco.plugin: loading the native plugin, and the callback fallback that says so once.
 
 Each case runs in a fresh interpreter (the loader caches its result per process and MuJoCo
-cannot unregister a plugin) that loads _plugin.py on its own, without the package's __init__
+cannot unregister a plugin) that loads mujoco/plugin.py on its own, without the package's __init__
 (which calls load() at import).
 """
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from movingmass.params import VehicleParams
 
-EPS = 1e-6  # kg m^2: rotational inertia of the point mass body, taken from the hull (SPEC_HYDRO.md)
+EPS = 1e-6  # kg m^2: rotational inertia of the point mass body, taken from the hull
+#                (docs/hydrodynamics.md)
 
 
 def numbers(x) -> str:

@@ -24,7 +24,7 @@ from movingmass.state import gravity_direction
 EPS = np.finfo(float).eps
 
 # A spheroid flying along its long axis (body e3) with every optional term on. The lift/drag
-# coefficients are ROGUE's (GLIDER.md section 5) plus nonzero values for the ones ROGUE sets to 0,
+# coefficients are ROGUE's (Leonard & Graver 2001) plus nonzero values for the ones ROGUE sets to 0,
 # with the signs of a stable vehicle (K_beta, K_M, rate terms < 0; K_MY > 0 turns the nose into
 # the flow about the down axis).
 LIFT_DRAG = {"forward_axis": [0.0, 0.0, 1.0], "down_axis": [1.0, 0.0, 0.0], "K_D0": 18.0, "K_D": 109.0,
@@ -283,7 +283,7 @@ def test_lift_drag_signs_on_a_diving_glider():
 @pytest.mark.parametrize("xi_deg, speed, alpha_deg, theta_deg, m0_kg", [
     (-30.0, 0.30, 6.26, -23.74, 0.354), (-45.0, 0.37, 3.44, -41.56, 0.363)])
 def test_rogue_steady_glide_balances_gravity_buoyancy_lift_and_drag(xi_deg, speed, alpha_deg, theta_deg, m0_kg):
-    """GLIDER.md sections 4-5: the closed forms give alpha and m0; external_wrench must balance."""
+    """Leonard & Graver 2001 (docs/glider.md, "Steady glides"): the closed forms give alpha and m0; external_wrench must balance."""
     kd0, kd, kl0, kl, g = 18.0, 109.0, 0.0, 306.0, 9.81
     xi = np.radians(xi_deg)
     cot = 1.0 / np.tan(xi)

@@ -1,4 +1,4 @@
-"""Steady spirals (movingmass.analysis.glide.steady_spiral; Zhang et al. 2013, GLIDER.md section 6).
+"""Steady spirals (movingmass.analysis.glide.steady_spiral; Zhang et al. 2013, Ocean Eng. 60; docs/glider.md, "Steady spirals").
 
 Without a lateral offset the spiral is the planar glide of steady_glide/glide_from_pitch; it is a
 root of the other (Case 1) formulation too; a simulation started near it under a stiff servo on

@@ -1,16 +1,16 @@
 <!--
   ROGUE, the laboratory underwater glider of N. E. Leonard and J. G. Graver, "Model-based feedback
-  control of autonomous underwater gliders", IEEE J. Oceanic Engineering 26(4), 2001, as
-  GLIDER.md section 5 gives it: an ellipsoidal hull with wings and a tail, a 2 kg moving mass on
+  control of autonomous underwater gliders", IEEE J. Oceanic Engineering 26(4), 2001, with the
+  numbers published there: an ellipsoidal hull with wings and a tail, a 2 kg moving mass on
   three slides, and a buoyancy engine (a displaced-volume change at the centre of buoyancy).
 
-  Body axes are GLIDER.md's: e1 forward (the nose is +x), e2 starboard, e3 down in the body. At
+  Body axes are Leonard & Graver's: e1 forward (the nose is +x), e2 starboard, e3 down in the body. At
   zero pitch the body is MuJoCo's world rotated by pi about x (quaternion (0, 1, 0, 0)), so e3
   points along gravity.
 
   The physics is all here: the plugin instance hull_hydro gives the added inertia in the mass
   matrix, the Kirchhoff/Munk terms, buoyancy (with the engine's volume, the act of actuator
-  "pump") and the lift/drag/moment of GLIDER.md section 3, every number explicit. Plain MuJoCo
+  "pump") and the lift/drag/moment of docs/hydrodynamics.md section 7, every number explicit. Plain MuJoCo
   runs this file once the plugin's library is loaded (mjplugin/README.md, "Loading").
 
   Where every number comes from: README.md beside this file. The same vehicle as VehicleParams is
@@ -45,7 +45,7 @@
                                            2.0 0.0 0.0
                                            8.27 0.0
                                            14.0"/>
-        <!-- Lift, drag and pitch moment of GLIDER.md section 3 with ROGUE's coefficients
+        <!-- Lift, drag and pitch moment of docs/hydrodynamics.md section 7 with ROGUE's coefficients
              (Leonard & Graver 2001): K_D0 [kg/m], K_D [kg/(m rad^2)], K_L0 [kg/m],
              K_L [kg/(m rad)], K_M0 [kg], K_M [kg/rad]. -->
         <config key="forward_axis" value="1 0 0"/>
@@ -56,7 +56,7 @@
         <config key="K_L" value="306"/>
         <config key="K_M0" value="0"/>
         <config key="K_M" value="-36.5"/>
-        <!-- Lateral terms: our choices (GLIDER.md gives none for ROGUE; README.md, "Lateral
+        <!-- Lateral terms: our choices (Leonard & Graver give none for ROGUE; README.md, "Lateral
              coefficients"): side force K_beta [kg/(m rad)], yaw weathervane K_MY [kg/rad], roll
              and yaw rate damping K_p, K_r [kg s/rad]. Zero at every vertical-plane glide. -->
         <config key="K_beta" value="-50"/>

@@ -180,7 +180,7 @@ def case1_reduced_rhs(x1: np.ndarray, p: DynamicsArrays, u: np.ndarray, engine_v
     height: b_z (...) [m], the ground-frame height of the body origin; needed (only) with a
     water column, where rho V and rho dV below become B and E of :func:`_extra_terms`.
 
-    With the optional terms (GLIDER.md section 3; engine volume dV (...) [m^3]):
+    With the optional terms (docs/hydrodynamics.md sections 5-8; engine volume dV (...) [m^3]):
       Pi~-dot = Pi~ x Omega + P~ x v + g (m_b r_g - rho V r_cb - rho dV r_e) x Gamma - r x u + T_ext
       P~-dot  = P~ x Omega + g (m_b - rho V - rho dV) Gamma - u + F_ext
     (m_b - rho V = m0 - mbar; the neutral vehicle's -mbar g Gamma is today's term).

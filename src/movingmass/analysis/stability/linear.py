@@ -9,7 +9,8 @@ Gamma, r_mbar, P~_mbar) (15 numbers, closed-loop Hamiltonian H = H_1 + r.K r / 2
   with the first variation solved for, and the definiteness of its second variation on three
   nested subspaces;
 * :func:`spectrum` -- the eigenvalues of the linearization, with a round-off-aware test of
-  "on the imaginary axis" (the nonlinear verdict lives in :mod:`movingmass.stability_sim`).
+  "on the imaginary axis" (the nonlinear verdict lives in
+  :mod:`movingmass.analysis.stability.nonlinear`).
 
 Structure used throughout (see docs/stability.md for the derivations):
 
