@@ -29,9 +29,10 @@ from movingmass.mujoco.hydro import HydroDescription
 
 __all__ = ["FastHull"]
 
-# the HydroDescription fields this module evaluates; any other field must be at its default
+# the HydroDescription fields this module evaluates (the lift/drag ones through
+# wrench.lift_drag_wrench itself); any other field must be at its default
 _KNOWN = {"density", "volume", "centre", "added_inertia", "damping_linear", "damping_quadratic",
-          "forward_axis", "down_axis", "coefficients", "engine"}
+          "forward_axis", "down_axis", "coefficients", "alpha_range", "beta_range", "engine"}
 
 
 def _at_default(h: HydroDescription, field: dataclasses.Field) -> bool:
