@@ -154,8 +154,8 @@ def test_a_hull_pushed_backwards_agrees_with_the_reference_and_converges():
     """Before the full envelope, this run parted from the reference by 2.7e-5 m at dt = 2 ms
     (1.6e-5 m at 1 ms, 2.7e-6 m at 0.5 ms: the step barely mattered; the differences of successive
     steps fell only 2x, first order, from the lift's jump at alpha = pi). Now: within the
-    validation's bound 1e-8 (measured 4.5e-10 m at 2 ms; 0.9e-10 m at 1 ms is the reference's own
-    error, 1e-10 m against a 1e-13 run), and the differences of successive steps (4, 2, 1 ms)
+    validation's bound 1e-8 (measured 4.7e-10 m at 2 ms; 1.1e-10 m at 1 ms is the reference's own
+    error, 1.1e-10 m against a 1e-13 run), and the differences of successive steps (4, 2, 1 ms)
     fall 16x, RK4's order: ratios in V.RATIO_BOUNDS = (12, 20), measured 16.0-16.5."""
     case = _buoyant_case(6.6)
     t = np.arange(0.0, 6.6 + 1e-9, 0.02)
