@@ -271,7 +271,7 @@ def test_mujoco_matches_the_reference_in_the_column_fast():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["ocean", "ocean_current", "ocean_all_terms"])
+@pytest.mark.parametrize("name", ["ocean", "ocean_current", "ocean_all_terms", "ocean_pycnocline"])
 def test_mujoco_matches_the_reference_in_the_column_over_20_s(name):
     """The validation bound: 20 s, RK4 at 1 ms, both backends within 1e-8 (docs/validation.md)."""
     from movingmass.analysis.validation import BOUNDS, max_errors, run_case, run_reference
@@ -321,3 +321,27 @@ def test_a_neutral_hull_settles_where_its_displaced_mass_is_its_mass():
     out = simulate_mujoco(p, s0, t, ctrl, dt=4e-3, hydro="plugin")
     # the centre of buoyancy is the body origin (hull_centre 0): its depth is -z
     assert abs(-out.position[-1, 2] - depth) < 1e-6, (-out.position[:, 2], depth)
+
+
+def test_the_reference_restarts_at_a_row_and_conserves_energy_across_it():
+    """The pycnocline's row at 25 m crossed near t = 1.8 s (from 24 m): DOP853 restarted at the
+    row (the crossing step redone to end there) conserves the energy to < 1e-9 J (measured
+    ~1e-11 J), where stepping through the kink loses ~2e-8 J (the error estimate of a smooth
+    field does not hold across it)."""
+    from movingmass.analysis.validation import OCEAN_EPS, OCEAN_PYCNOCLINE
+    from movingmass.reference import equations as E
+    from movingmass.reference.integrate import reference
+    from movingmass.reference.ocean import row_coordinate
+    sc = default_scenario()
+    p = sc.vehicle.with_(density_profile=OCEAN_PYCNOCLINE, compressibility=OCEAN_EPS)
+    a = p.arrays()
+    s0 = sc.initial._replace(position=np.array([0.0, 0.0, -24.0]))
+    t = np.linspace(0.0, 4.0, 41)
+    drift = {}
+    for name, rows in (("restarted", row_coordinate(a)), ("through", None)):
+        y = reference(E.case1_rhs, E.state_to_case1(s0, a), t, a, sc.controller.build(), rows=rows)
+        states = E.case1_to_state(y, a)
+        energy = _shaped_energy(states, a, sc.controller.K)
+        drift[name] = np.abs(energy - energy[0]).max()
+        assert states.position[0, 2] > -25.0 > states.position[-1, 2]   # the row was crossed
+    assert drift["restarted"] < 1e-9 < drift["through"], drift

@@ -211,7 +211,9 @@ def run_reference(case: Case) -> State:
         from movingmass.reference.water import reference_in_current
         return reference_in_current(p, case.initial, case.times, case.current or (0.0, 0.0, 0.0),
                                     case.control, case.pump)
-    y = reference(case1_rhs, state_to_case1(case.initial, p), case.times, p, case.control)
+    from movingmass.reference.ocean import row_coordinate
+    y = reference(case1_rhs, state_to_case1(case.initial, p), case.times, p, case.control,
+                  rows=row_coordinate(p))
     return case1_to_state(y, p)
 
 

@@ -66,9 +66,56 @@ def _check_times(t) -> np.ndarray:
     return t
 
 
+def _solve_between_rows(fun, span, y0, t_eval, rows, rtol, atol):
+    """solve_ivp from span[0] to span[1], with every step ending at or before the next kink of
+    the field: rows(t, y) is continuous and integer at the kinks (the water column's rows).
+
+    A piece runs until rows reaches the integer below or above its start (k - 1 or k + 1 when it
+    starts on row k, so a row it turns back across before meeting another is stepped through).
+    The step that crossed used the field beyond the kink, so it is redone: from the start of that
+    step to the event time exactly, and the next piece starts there. Returns (sol, t, y (19, n))
+    at t_eval (sol: the last solve_ivp result, for its status and message).
+    """
+    t_now, y_now = span[0], np.asarray(y0, dtype=float)
+    ts, ys = [], []
+
+    def keep(sol, upto):
+        ts.append(sol.t[sol.t <= upto])
+        ys.append(sol.y[:, sol.t <= upto])
+
+    while True:
+        s0 = float(rows(t_now, y_now))
+        k = round(s0)
+        lo, hi = (k - 1, k + 1) if abs(s0 - k) < 1e-9 else (np.floor(s0), np.ceil(s0))
+        events = [lambda tt, yy, b=b: float(rows(tt, yy)) - b for b in (lo, hi)]
+        for e in events:
+            e.terminal = True
+        todo = t_eval[t_eval > t_now] if ts else t_eval[t_eval >= t_now]
+        sol = solve_ivp(fun, (t_now, span[1]), y_now, method="DOP853", t_eval=todo, rtol=rtol,
+                        atol=atol, events=events, dense_output=True)
+        if not sol.success:
+            return sol, None, None
+        if sol.status != 1:   # reached the end
+            keep(sol, span[1])
+            return sol, np.concatenate(ts), np.concatenate(ys, axis=1)
+        t_event = float(next(te for te in sol.t_events if len(te))[0])
+        t_step = float(sol.sol.ts[-2])   # the start of the step that crossed the row
+        keep(sol, t_step)
+        y_step = sol.sol(t_step)
+        redo_eval = todo[(todo > t_step) & (todo <= t_event)]
+        redo = solve_ivp(fun, (t_step, t_event), y_step, method="DOP853", rtol=rtol, atol=atol,
+                         dense_output=True)
+        if not redo.success:
+            return redo, None, None
+        if redo_eval.size:   # the samples from the dense output, as t_eval would give them
+            ts.append(redo_eval)
+            ys.append(redo.sol(redo_eval))
+        t_now, y_now = t_event, redo.y[:, -1]
+
+
 def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
               rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL,
-              progress=None, max_nfev: int | None = None) -> np.ndarray:
+              progress=None, max_nfev: int | None = None, rows=None) -> np.ndarray:
     """Integrate one trajectory with DOP853; returns y at the times t, shape (len(t), 19).
 
     rhs: case1_rhs or case2_rhs; y0: (19,); params: unbatched DynamicsArrays; control u(t, State).
@@ -78,6 +125,10 @@ def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
     max_nfev: budget of right-hand-side evaluations over the whole run (default:
     :func:`reference_budget`); past it, BudgetExceeded (a SimulationDiverged). A failure of the
     integrator or a non-finite state is SimulationDiverged too.
+    rows: None, or rows(t, y) -> float, continuous and integer where the field has a kink (the
+    rows of a density profile crossed by the centre of buoyancy,
+    :func:`movingmass.reference.ocean.row_coordinate`): the integration is restarted at each,
+    so that DOP853 never steps across one (its error estimate assumes a smooth field).
     """
     t = _check_times(t)
     y0 = np.asarray(y0, dtype=float)
@@ -102,8 +153,13 @@ def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
     for a, b in zip(edges[:-1], edges[1:]):
         try:
             with np.errstate(over="ignore", invalid="ignore"):
-                sol = solve_ivp(fun, (t[a], t[b]), out[a], method="DOP853", t_eval=t[a:b + 1],
-                                rtol=rtol, atol=atol)
+                if rows is None:
+                    sol = solve_ivp(fun, (t[a], t[b]), out[a], method="DOP853", t_eval=t[a:b + 1],
+                                    rtol=rtol, atol=atol)
+                    times, values = sol.t, sol.y
+                else:
+                    sol, times, values = _solve_between_rows(fun, (t[a], t[b]), out[a], t[a:b + 1],
+                                                             rows, rtol, atol)
         except _OverBudget:
             raise BudgetExceeded(
                 f"the reference integrator (DOP853 at rtol {rtol:g}) used its budget of {budget} "
@@ -112,10 +168,10 @@ def reference(rhs: Rhs, y0, t, params: DynamicsArrays, control=zero_control,
                 f"angular velocities); lower them, shorten t_final, or use --model mujoco") from None
         if not sol.success:
             raise SimulationDiverged(f"reference integrator failed at t = {t[a]:.6g} s: {sol.message}")
-        if not np.all(np.isfinite(sol.y)):
+        if not np.all(np.isfinite(values)):
             raise SimulationDiverged(f"the reference integration produced non-finite states "
                                      f"between t = {t[a]:.6g} s and {t[b]:.6g} s")
-        out[a:b + 1] = sol.y.T
+        out[a:b + 1] = values.T
         bar.update(int(b - a))
     out[:, 3:7] = normalize(out[:, 3:7])
     return out

@@ -21,7 +21,8 @@ import numpy as np
 
 from movingmass.params import DynamicsArrays
 
-__all__ = ["column", "hull_buoyancy_mass", "engine_buoyancy_mass", "buoyancy_potential"]
+__all__ = ["column", "hull_buoyancy_mass", "engine_buoyancy_mass", "buoyancy_potential",
+           "row_coordinate"]
 
 
 def _hinges(depth, table):
@@ -77,3 +78,34 @@ def buoyancy_potential(depth_cb, depth_engine, engine_volume, p: DynamicsArrays)
     _, p_e = column(depth_engine, p)
     volume = p.displaced_mass / p.fluid_density
     return volume * (p_b - 0.5 * p.compressibility * p_b * p_b) + engine_volume * p_e
+
+
+def row_coordinate(p: DynamicsArrays, current=None):
+    """rows(t, y) -> float for :func:`movingmass.reference.integrate.reference`: the centre of
+    buoyancy's depth mapped to the row index (linear between rows, extended beyond the ends by
+    the first and last segments' widths), an integer exactly at the rows, where rho has a kink.
+
+    y is the full state (b, q, ...) of :mod:`movingmass.reference.equations`; with ``current`` c
+    it is the water frame's, and the ground height is b'_z + c_z t. None without a profile.
+    The engine's own crossings (a force ~ rho dV g, 1e-4 of the hull's) are not tracked.
+    """
+    from movingmass._linalg import quat_to_mat
+
+    table = np.asarray(p.density_profile, dtype=float)
+    if table.ndim != 2 or table.shape[0] < 2:
+        return None
+    nodes = table[:, 0]
+    index = np.arange(nodes.size, dtype=float)
+    first, last = nodes[1] - nodes[0], nodes[-1] - nodes[-2]
+    cz = 0.0 if current is None else float(np.asarray(current, dtype=float)[2])
+    centre = np.asarray(p.hull_centre, dtype=float)
+
+    def rows(t, y):
+        gam = quat_to_mat(y[3:7] / np.linalg.norm(y[3:7]))[2] * -1.0   # Gamma = R^T (0, 0, -1)
+        depth = -(y[2] + cz * t) + gam @ centre
+        if depth < nodes[0]:
+            return (depth - nodes[0]) / first
+        if depth > nodes[-1]:
+            return index[-1] + (depth - nodes[-1]) / last
+        return float(np.interp(depth, nodes, index))
+    return rows

@@ -24,6 +24,7 @@ def simulate_reference(scenario: Scenario, progress=None) -> State:
         from movingmass.reference.water import reference_in_current
         return reference_in_current(p, scenario.initial, scenario.times, scenario.current,
                                     scenario.controller.build(), pump, progress=progress)
+    from movingmass.reference.ocean import row_coordinate
     y = reference(case1_rhs, state_to_case1(scenario.initial, p), scenario.times, p,
-                  scenario.controller.build(), progress=progress)
+                  scenario.controller.build(), progress=progress, rows=row_coordinate(p))
     return case1_to_state(y, p)

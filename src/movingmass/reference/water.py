@@ -81,5 +81,8 @@ def reference_in_current(params: DynamicsArrays, initial: State, t, current, con
     if params.has_ocean:   # the water column stays with the ground: it needs the ground's height
         rhs = functools.partial(rhs, current=c)
     y0 = to_y(to_water_frame(initial, t[0], c), params)
+    if params.has_ocean:   # restart at the column's rows, met at the ground's height
+        from movingmass.reference.ocean import row_coordinate
+        kwargs.setdefault("rows", row_coordinate(params, c))
     y = reference(rhs, y0, t, params, ground_frame_callable(control, c), **kwargs)
     return from_water_frame(to_state(y, params), t, c)
