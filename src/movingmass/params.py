@@ -7,6 +7,7 @@ coordinate origin (the centre of buoyancy unless ``hull_centre`` moves the hull 
 from __future__ import annotations
 
 import dataclasses
+import math
 from functools import cached_property
 from typing import NamedTuple
 
@@ -18,8 +19,8 @@ from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inerti
 from movingmass.errors import short
 
 __all__ = ["VehicleParams", "DynamicsArrays", "stack_arrays", "solid_ellipsoid_inertia", "Damping",
-           "LiftDrag", "BuoyancyEngine", "LIFT_DRAG_COEFFICIENTS", "density_profile",
-           "compressibility", "MAX_PROFILE_ROWS", "MAX_COMPRESSIBILITY", "MAX_DEPTH"]
+           "LiftDrag", "BuoyancyEngine", "LIFT_DRAG_COEFFICIENTS", "ALPHA_RANGE", "BETA_RANGE",
+           "density_profile", "compressibility", "MAX_PROFILE_ROWS", "MAX_COMPRESSIBILITY", "MAX_DEPTH"]
 
 
 def solid_ellipsoid_inertia(semi_axes, mass: float) -> np.ndarray:
@@ -39,6 +40,20 @@ DENSITY_BOUNDS = (1e-6, 1e6)     # [kg/m^3]
 GRAVITY_BOUNDS = (1e-6, 1e3)     # [m/s^2]
 MASS_BOUNDS = (1e-12, 1e24)      # [kg] moving mass (the displaced mass bounds it above anyway)
 INERTIA_MAX = 1e36               # [kg m^2 or kg] largest entry of hull_inertia / added_inertia
+# Damping and lift/drag coefficients, SI: |K| <= 1e12 (a 10,000 t submarine's are < 1e8), so K V^2
+# stays finite for any speed below 1e148 m/s. One rule for the scenario, the callback's reader
+# (movingmass.mujoco.hydro) and the plugin (mjplugin/hydrodynamics.c MMH_MAX_COEFF, and
+# MMH_MAX_INERTIA for INERTIA_MAX; tests/test_bounds.py holds the three equal). Large values
+# also need a small step: the scenario's dt is checked against the fastest mode
+# (movingmass.reference.step_limit; docs/reliability.md "The step").
+COEFFICIENT_MAX = 1e12
+# Principal moments (a, b, c) of a rigid body's inertia about its CG: a + b >= c (the triangle
+# inequality), checked as MuJoCo's compiler checks it; the relative margin keeps a tensor that
+# MuJoCo's own eigen-decomposition of the printed numbers might find on the wrong side out.
+TRIANGLE_RTOL = 1e-12
+# MuJoCo's point mass needs an inertia: its body gets 1e-6 kg m^2 per axis and the hull body gives
+# up the same (movingmass.mujoco.model), so MuJoCo checks the hull's moments minus this.
+POINT_MASS_INERTIA = 1e-6
 # The water column (docs/hydrodynamics.md, "The water column"): the same bounds in the plugin
 # (mjplugin/hydrodynamics.c, MMH_MAX_PROFILE, MMH_MAX_DEPTH, MMH_MAX_COMPRESSIBILITY).
 # - rows: a CTD cast binned at 1 m to 255 m fits; the plugin keeps each table in a fixed-size
@@ -122,6 +137,20 @@ def _spd(name: str, mat: np.ndarray, semidefinite: bool = False) -> None:
                          f"got {short(mat.tolist())}")
 
 
+def _triangle(name: str, inertia_cg: np.ndarray) -> None:
+    """ValueError unless the principal moments a <= b <= c of ``inertia_cg`` (about the CG, (3, 3),
+    positive definite) satisfy a + b >= c: MuJoCo's compiler refuses any other body ("inertia must
+    satisfy A + B >= C"), and no distribution of mass has them (c = sum m (x^2 + y^2) <= a + b)."""
+    scale = float(np.abs(inertia_cg).max())
+    a, b, c = np.linalg.eigvalsh(inertia_cg / scale) * scale
+    # MuJoCo's body holds the moments minus POINT_MASS_INERTIA: (a - e) + (b - e) >= c - e.
+    if a + b < c * (1.0 + TRIANGLE_RTOL) + POINT_MASS_INERTIA:
+        raise ValueError(f"{name}: the principal moments about the hull CG ({a:.6g}, {b:.6g}, {c:.6g}) "
+                         f"kg m^2 (after the parallel-axis shift from the body origin to hull_cg) "
+                         f"break the triangle inequality a + b >= c of every rigid body "
+                         f"(MuJoCo refuses the body)")
+
+
 def _finite_derived(name: str, value) -> None:
     if not np.all(np.isfinite(value)):
         raise ValueError(f"vehicle: the derived {name} is not finite ({short(np.asarray(value).tolist())}); "
@@ -202,8 +231,9 @@ class Damping:
         out = {}
         for key in ("linear", "quadratic"):
             arr = _vector(f"{name}.{key}", d.get(key, np.zeros(6)), (6,))
-            if np.any(arr < 0):
-                raise ValueError(f"{name}.{key} must be >= 0 per component, got {arr.tolist()}")
+            if np.any(arr < 0) or np.any(arr > COEFFICIENT_MAX):
+                raise ValueError(f"{name}.{key} must be in [0, {COEFFICIENT_MAX:g}] per component, "
+                                 f"got {short(arr.tolist())}")
             out[key] = arr
         return cls(**out)
 
@@ -211,24 +241,48 @@ class Damping:
         return {"linear": self.linear.tolist(), "quadratic": self.quadratic.tolist()}
 
 
-# GLIDER.md section 3, in this order in DynamicsArrays.lift_coeffs.
+# Leonard & Graver's coefficients (docs/hydrodynamics.md section 7), in this order in
+# DynamicsArrays.lift_coeffs.
 LIFT_DRAG_COEFFICIENTS = ("K_D0", "K_D", "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                           "K_MY", "K_r")
+# Where Leonard & Graver's form holds and where the full-envelope form takes over [rad]:
+# (alpha_s, alpha_e): Leonard & Graver's for |alpha| <= alpha_s, the full-envelope form for
+# |alpha| >= alpha_e, a C3 blend between; beta likewise (docs/hydrodynamics.md section 7). 30 deg:
+# past every steady glide of Leonard & Graver's form, whose small-alpha branch ends at
+# alpha = sqrt(K_D0 / K_D) (ROGUE's shallowest glide: 23.3 deg; its table's 6.3 deg; the
+# Seawing's spiral 1.3 deg), so published tables stay exact; 50 deg: past stall for any glider wing.
+ALPHA_RANGE = (0.5235987755982988, 0.8726646259971648)   # (30 deg, 50 deg)
+BETA_RANGE = (0.5235987755982988, 0.8726646259971648)
+
+
+def _angle_range(name: str, value, top: float) -> np.ndarray:
+    """(start, end) [rad] with 0 <= start < end <= top (pi for alpha, pi/2 for beta)."""
+    r = _vector(name, value, (2,))
+    if not 0.0 <= r[0] < r[1] <= top:
+        bound = "pi" if top == math.pi else "pi/2"
+        raise ValueError(f"{name} must be [start, end] [rad] with 0 <= start < end <= {bound}, "
+                         f"got {r.tolist()}")
+    return r
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class LiftDrag:
-    """Lift, drag, side force and moments of GLIDER.md section 3 (Leonard & Graver's model).
+    """Lift, drag, side force and moments (docs/hydrodynamics.md section 7).
 
     forward_axis f, down_axis n: orthonormal body-frame unit vectors (default e1, e3); the
     starboard axis is s = n x f. coefficients: LIFT_DRAG_COEFFICIENTS -> value (missing: 0) in
-    GLIDER.md's units (K_D0, K_L0, K_beta [kg/m], K_D [kg/(m rad^2)], K_L [kg/(m rad)], moments
-    [kg] or [kg/rad], rate terms [kg s/rad]).
+    Leonard & Graver's units (K_D0, K_L0, K_beta [kg/m], K_D [kg/(m rad^2)], K_L [kg/(m rad)],
+    moments [kg] or [kg/rad], rate terms [kg s/rad]). alpha_range, beta_range (2,) [rad]: Leonard
+    & Graver's form for |alpha| <= alpha_range[0] and |beta| <= beta_range[0], the full-envelope
+    form beyond alpha_range[1] or beta_range[1], blended between (default :data:`ALPHA_RANGE`,
+    :data:`BETA_RANGE`); 0 <= start < end <= pi (alpha), pi/2 (beta).
     """
 
     forward_axis: np.ndarray
     down_axis: np.ndarray
     coefficients: dict
+    alpha_range: np.ndarray = ALPHA_RANGE
+    beta_range: np.ndarray = BETA_RANGE
 
     @property
     def starboard_axis(self) -> np.ndarray:
@@ -238,7 +292,8 @@ class LiftDrag:
     def parse(cls, name: str, value) -> "LiftDrag":
         if isinstance(value, LiftDrag):
             value = value.to_dict()
-        d = _options(name, value, ("forward_axis", "down_axis") + LIFT_DRAG_COEFFICIENTS)
+        d = _options(name, value, ("forward_axis", "down_axis", "alpha_range", "beta_range")
+                     + LIFT_DRAG_COEFFICIENTS)
         f = _vector(f"{name}.forward_axis", d.get("forward_axis", (1.0, 0.0, 0.0)), (3,))
         n = _vector(f"{name}.down_axis", d.get("down_axis", (0.0, 0.0, 1.0)), (3,))
         for key, axis in (("forward_axis", f), ("down_axis", n)):
@@ -249,11 +304,18 @@ class LiftDrag:
             raise ValueError(f"{name}.down_axis must be orthogonal to forward_axis (|f.n| <= 1e-9), "
                              f"got f.n = {float(f @ n):.3g}")
         coeffs = {k: _number(f"{name}.{k}", d.get(k, 0.0)) for k in LIFT_DRAG_COEFFICIENTS}
-        return cls(f, n, coeffs)
+        for k, x in coeffs.items():
+            if abs(x) > COEFFICIENT_MAX:
+                raise ValueError(f"{name}.{k} must be in [-{COEFFICIENT_MAX:g}, {COEFFICIENT_MAX:g}] "
+                                 f"(SI), got {x!r}")
+        alpha = _angle_range(f"{name}.alpha_range", d.get("alpha_range", ALPHA_RANGE), math.pi)
+        beta = _angle_range(f"{name}.beta_range", d.get("beta_range", BETA_RANGE), math.pi / 2)
+        return cls(f, n, coeffs, alpha, beta)
 
     def to_dict(self) -> dict:
         return {"forward_axis": self.forward_axis.tolist(), "down_axis": self.down_axis.tolist(),
-                **self.coefficients}
+                **self.coefficients, "alpha_range": np.asarray(self.alpha_range).tolist(),
+                "beta_range": np.asarray(self.beta_range).tolist()}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -261,7 +323,8 @@ class BuoyancyEngine:
     """A displaced-volume change dV at a fixed body point (a bladder engine; no mass change).
 
     position (3,) r_e [m] body frame; volume_range (dV_min, dV_max) [m^3], dV_min < dV_max;
-    max_rate > 0 [m^3/s], the largest |dV-dot| the pump delivers.
+    max_rate > 0 [m^3/s], the largest |dV-dot| the pump delivers. The bounds that involve the hull
+    (dV_min > -V, dV_max <= V, r_e in the hull) are :meth:`check_hull`'s, run by VehicleParams.
     """
 
     position: np.ndarray
@@ -282,6 +345,22 @@ class BuoyancyEngine:
             raise ValueError(f"{name}.volume_range must be [dV_min, dV_max] with dV_min < dV_max [m^3], "
                              f"got {rng.tolist()}")
         return cls(pos, rng, _positive(f"{name}.max_rate", d["max_rate"]))
+
+    def check_hull(self, name: str, volume: float, centre: np.ndarray, semi_axes: np.ndarray) -> None:
+        """ValueError naming ``name``.volume_range / .position unless V + dV stays in (0, 2V] over
+        the range (a displaced volume of zero or less is no hull; an engine larger than the hull
+        is a unit error: [-1e300, 1e300] m^3 made every force inf) and r_e lies in the hull
+        ellipsoid (centre c, semi-axes a), on its surface included (a bladder sits at the skin)."""
+        lo, hi = self.volume_range
+        if not (lo > -volume and hi <= volume):
+            raise ValueError(f"{name}.volume_range must lie in (-V, V] = ({-volume:.6g}, {volume:.6g}] m^3 "
+                             f"(V = {volume:.6g} m^3, the displaced volume, which must stay positive), "
+                             f"got {short(self.volume_range.tolist())}")
+        radius2 = float(np.sum(((self.position - centre) / semi_axes) ** 2))
+        if not radius2 <= 1.0:
+            raise ValueError(f"{name}.position {self.position.tolist()} is outside the hull ellipsoid "
+                             f"(centre {centre.tolist()}, semi-axes {semi_axes.tolist()}): "
+                             f"sum(((r - c)/a)^2) = {radius2:.6g}, must be <= 1")
 
     def to_dict(self) -> dict:
         return {"position": self.position.tolist(), "volume_range": self.volume_range.tolist(),
@@ -379,6 +458,9 @@ class VehicleParams:
             if np.abs(getattr(self, field)).max() > hi:
                 raise ValueError(f"vehicle.{field} must be within {hi:g} m of the body origin per axis, "
                                  f"got {getattr(self, field).tolist()}")
+        if self.buoyancy_engine is not None:
+            self.buoyancy_engine.check_hull("vehicle.buoyancy_engine", self.volume, self.hull_centre,
+                                            self.semi_axes)
         if self.hull_inertia is not None:
             set_("hull_inertia", _vector("vehicle.hull_inertia", self.hull_inertia, (3, 3)))
             if np.abs(self.hull_inertia).max() > INERTIA_MAX:
@@ -387,6 +469,7 @@ class VehicleParams:
             # The CG-centred inertia J_b + m_b hat(r_g) hat(r_g) is what must be positive definite.
             _finite_derived("hull inertia about the CG", self.hull_inertia_cg)
             _spd("vehicle.hull_inertia (about the hull CG)", self.hull_inertia_cg)
+            _triangle("vehicle.hull_inertia", self.hull_inertia_cg)
         if self.added_inertia is not None:
             set_("added_inertia", _vector("vehicle.added_inertia", self.added_inertia, (6, 6)))
             if np.abs(self.added_inertia).max() > INERTIA_MAX:
@@ -516,6 +599,8 @@ class VehicleParams:
                 else np.eye(3))
         coeffs = (np.array([ld.coefficients[k] for k in LIFT_DRAG_COEFFICIENTS]) if ld is not None
                   else np.zeros(len(LIFT_DRAG_COEFFICIENTS)))
+        ranges = np.concatenate([ld.alpha_range, ld.beta_range] if ld is not None
+                                else [ALPHA_RANGE, BETA_RANGE])
         return DynamicsArrays(
             M1=self.M1, M1_inv=np.linalg.inv(self.M1), J_b=self.J_b, theta=self.theta,
             hull_mass=np.float64(self.hull_mass), moving_mass=np.float64(self.moving_mass),
@@ -524,7 +609,7 @@ class VehicleParams:
             net_buoyancy=np.float64(self.net_buoyancy), fluid_density=np.float64(self.fluid_density),
             damping_linear=np.zeros(6) if d is None else np.array(d.linear),
             damping_quadratic=np.zeros(6) if d is None else np.array(d.quadratic),
-            lift_axes=axes, lift_coeffs=coeffs,
+            lift_axes=axes, lift_coeffs=coeffs, lift_ranges=ranges,
             engine_position=np.zeros(3) if e is None else np.array(e.position),
             engine_range=np.zeros(2) if e is None else np.array(e.volume_range),
             engine_max_rate=np.float64(0.0 if e is None else e.max_rate),
@@ -541,7 +626,8 @@ class DynamicsArrays(NamedTuple):
     Optional terms (zeros when absent): net_buoyancy m0 = m_b + mbar - rho V, fluid_density rho
     (...,); damping_linear, damping_quadratic (..., 6) ((Omega, v) order); lift_axes (..., 3, 3)
     with rows (forward f, starboard s, down n) in body axes; lift_coeffs (..., 12) in
-    LIFT_DRAG_COEFFICIENTS order; engine_position r_e (..., 3); engine_range (dV_min, dV_max)
+    LIFT_DRAG_COEFFICIENTS order; lift_ranges (..., 4) (alpha_s, alpha_e, beta_s, beta_e) [rad]
+    (LiftDrag.alpha_range, .beta_range); engine_position r_e (..., 3); engine_range (dV_min, dV_max)
     (..., 2); engine_max_rate (...,); compressibility eps (...,) [1/Pa]; density_profile
     (..., n, 2) [[depth m, density kg/m^3]] (n = 0: constant fluid_density).
     """
@@ -562,6 +648,7 @@ class DynamicsArrays(NamedTuple):
     damping_quadratic: np.ndarray
     lift_axes: np.ndarray
     lift_coeffs: np.ndarray
+    lift_ranges: np.ndarray
     engine_position: np.ndarray
     engine_range: np.ndarray
     engine_max_rate: np.ndarray
