@@ -201,9 +201,12 @@ NEGATIVE = ROGUE.with_(lift_drag={**ROGUE.lift_drag.to_dict(), "K_L0": -4.0})
 def test_negative_zero_angle_lift_glides_equal_the_closed_forms(xi):
     """The root solve of the full field against Leonard & Graver's closed forms (which this vehicle
     meets: r_g = 0, no damping or rate terms), to the 1e-10 of the K_L0 = 0 test above; and the
-    solve is a root of Case 1's field too (1e-12, as above)."""
-    a = closed_form_glide(NEGATIVE, np.radians(xi), 0.3, 0.04, check_engine=False)
-    b = steady_glide(NEGATIVE, np.radians(xi), 0.3, 0.04, check_engine=False)
+    solve is a root of Case 1's field too (1e-12, as above). At 80 deg with r_p3 = 0.04 m the
+    glide needs the mass at r_p1 = -0.232 m, outside the hull (refused in every mode): r_p3 = 0
+    there."""
+    r3 = 0.0 if xi == 80.0 else 0.04
+    a = closed_form_glide(NEGATIVE, np.radians(xi), 0.3, r3, check_engine=False)
+    b = steady_glide(NEGATIVE, np.radians(xi), 0.3, r3, check_engine=False)
     for name in ("alpha", "pitch", "glide_angle", "speed", "net_buoyancy"):
         assert abs(getattr(a, name) - getattr(b, name)) < 1e-10, name
     np.testing.assert_allclose(b.mass_position, a.mass_position, rtol=0, atol=1e-10)
@@ -219,10 +222,11 @@ def test_negative_zero_angle_lift_glides_equal_the_closed_forms(xi):
 def test_negative_zero_angle_lift_steep_climb_flies_at_positive_alpha():
     """A climb needs L < 0; with K_L0 < 0 a steep one gets it at a small alpha > 0 (here alpha =
     (-K_L0 - D cot xi) / K_L > 0 for xi > 77 deg), which a search on alpha's dive-or-climb sign
-    alone misses. The inverse direction finds it and round-trips."""
-    g = steady_glide(NEGATIVE, np.radians(80.0), 0.3, 0.04, check_engine=False)
+    alone misses. The inverse direction finds it and round-trips. (r_p3 = 0: at 0.04 m this glide
+    needs the mass outside the hull, which every mode refuses.)"""
+    g = steady_glide(NEGATIVE, np.radians(80.0), 0.3, 0.0, check_engine=False)
     assert g.alpha > 0 and g.net_buoyancy < 0
-    back = glide_from_pitch(NEGATIVE, g.pitch, g.net_buoyancy, 0.04, check_engine=False)
+    back = glide_from_pitch(NEGATIVE, g.pitch, g.net_buoyancy, 0.0, check_engine=False)
     assert abs(back.alpha - g.alpha) < 1e-12 and abs(back.speed - 0.3) < 1e-12
 
 
