@@ -174,6 +174,7 @@ def _subprocess(args, stdin=None, timeout=120):
     return p.returncode, p.stderr
 
 
+@pytest.mark.slow
 @_settings(10)
 @given(mutations())
 def test_scenario_fuzz_mujoco(case):
@@ -266,6 +267,7 @@ def plugin_configs(draw):
     return cfg, invalid
 
 
+@pytest.mark.slow
 @_settings(12)
 @given(plugin_configs())
 def test_plugin_config_fuzz(case):

@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import brentq, least_squares
 
 from movingmass._linalg import quat_mul
 from movingmass.params import VehicleParams
@@ -292,6 +291,8 @@ def _scale(params: VehicleParams) -> float:
 
 
 def _solve(fun, x0, what: str, scale: float):
+    from scipy.optimize import least_squares   # here: importing the tasks must not load scipy.optimize
+
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             sol = least_squares(fun, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
@@ -350,6 +351,8 @@ def _alpha_from_pitch(k: dict, theta: float, m0: float) -> float:
     """
     sign = 1.0 if m0 > 0 else -1.0
     h = lambda a: _alpha_of(k, theta - a) - a
+    from scipy.optimize import brentq   # here, as in _solve
+
     # xi = theta - alpha must stay a dive (m0 > 0) or a climb and steeper than the bound; the
     # grid runs outwards from alpha = 0 on each side, so the first bracket is the smallest |alpha|.
     best = None
