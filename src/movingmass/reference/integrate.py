@@ -75,6 +75,8 @@ def _solve_between_rows(fun, span, y0, t_eval, rows, rtol, atol):
     step to the event time exactly, and the next piece starts there. Returns (sol, t, y (19, n))
     at t_eval (sol: the last solve_ivp result, for its status and message).
     """
+    from scipy.integrate import solve_ivp   # lazily, as in reference()
+
     t_now, y_now = span[0], np.asarray(y0, dtype=float)
     ts, ys = [], []
 
