@@ -204,7 +204,9 @@ def test_the_budget_message_never_reports_a_nan_time(monkeypatch):
         fun(0.25, y0)
         while True:
             fun(float("nan"), y0)
-    monkeypatch.setattr(integrate, "solve_ivp", fake_solve_ivp)
+    # integrate imports solve_ivp when it integrates (so that commands which never do, start
+    # without scipy): replace it where that import finds it
+    monkeypatch.setattr("scipy.integrate.solve_ivp", fake_solve_ivp)
     sc = default_scenario()
     p = sc.vehicle.arrays()
     with pytest.raises(integrate.BudgetExceeded) as info:
