@@ -5,7 +5,7 @@ modules that had moved); these tests read the pages as a user does:
 
 * every ``movingmass ...`` command in a code block parses with today's parser (the subcommand
   exists and takes those options), and every ``python -m MODULE`` names a module that exists;
-* every dotted name ``movingmass.a.b.c`` in the text resolves (a module, then attributes);
+* every dotted name ``movingmass.a.b`` in the text resolves (a module, then attributes);
 * a marked subset of the commands runs, with shortened flags where the printed run is long
   (slow tier).
 """

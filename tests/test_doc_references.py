@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+SELF = "tests/test_doc_references.py"
 
 # A file name: path segments of word characters, dots and dashes, optionally led by ./ or ../,
 # ending in one of the extensions of item 19. The look-behind keeps out the tails of longer tokens
@@ -105,6 +106,8 @@ def _missing() -> list[str]:
     dirs.discard("")
     bad = []
     for f in files:
+        if f == SELF:
+            continue                                   # its own examples of missing names
         try:
             text = (ROOT / f).read_text(encoding="utf-8")
         except UnicodeDecodeError:
