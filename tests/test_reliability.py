@@ -43,9 +43,9 @@ def _scenario_file(tmp_path, data, name="s.json") -> Path:
 
 
 def _assert_one_line_error(stderr: str, *words):
-    """One line of ours (MuJoCo's C warning handler may print its own WARNING line first)."""
+    """One line of ours and nothing else (MuJoCo's warnings are routed into it: movingmass.mujoco.log)."""
     assert "Traceback" not in stderr
-    lines = [ln for ln in stderr.strip().splitlines() if ln.strip() and not ln.startswith("WARNING: ")]
+    lines = [ln for ln in stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1, stderr
     for w in words:
         assert w in lines[0], lines[0]
