@@ -260,8 +260,7 @@ def test_mujoco_matches_the_reference_in_the_column_fast():
     """2 s of the "ocean_current" case (profile, eps, a current with a vertical part, so the depth
     must be the ground's, not the water frame's): plugin and callback against the reference within
     1e-9 (RK4's error after 2 s, measured 6.3e-12 m, 1.1e-11 rad, 8.9e-11 m for the mass; a depth
-    taken in the water frame, off by c_z t = 0.1 m at 2 s, changes the buoyancy by ~6e-3 N and
-    the position by ~1e-5 m)."""
+    taken in the water frame, off by c_z t = 0.1 m at 2 s, moves the reference by 4.0e-5 m)."""
     from movingmass.analysis.validation import max_errors, run_case, run_reference
     case = _ocean_case("ocean_current", 2.0)
     ref = run_reference(case)
