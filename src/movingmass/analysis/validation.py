@@ -132,7 +132,7 @@ def fluid_cases() -> list[Case]:
 
 
 # The water column (docs/hydrodynamics.md, "The water column"): a stratified profile whose rows
-# the 20 s runs do not cross (the hull goes from 20 m to ~35 m, inside the 10-45 m row pair:
+# the 20 s runs do not cross (the hull starts at 20 m and sinks to 33 m, inside the 10-45 m pair:
 # rho' = 0.114 kg/m^4 there, above eps rho^2 g = 0.031 kg/m^4, so the column is stable), and a
 # glider hull's compressibility. OCEAN_PYCNOCLINE has a row at 25 m that the run crosses.
 OCEAN_PROFILE = [[0.0, 1021.0], [10.0, 1022.0], [45.0, 1026.0], [200.0, 1028.0]]
