@@ -1,0 +1,61 @@
+"""Each folder of models/ against its own scenarios (issue 18, item 27).
+
+A new folder copied from another one still passed the model test with the old vehicle's numbers
+in its XML: nothing compared the file with the parameters that the folder's scenario
+(renders/scenarios/*.json, field "model") gives. Here every scenario's vehicle is checked against
+the MJCF of the folder it names (``check_model``: masses, CG, inertia, hull geometry, slides,
+actuators, engine and every number of the plugin instance), and every folder must have one.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from movingmass.mujoco import plugin
+from movingmass.mujoco.model import MODELS_DIR, check_model, model_names, slider_ranges
+from movingmass._paths import data_dir
+from movingmass.scenario import load_scenario
+
+SCENARIOS = sorted(data_dir("scenarios").glob("*.json"))
+
+
+def _folder(path) -> str:
+    return json.loads(path.read_text()).get("model", "movingmass")
+
+
+def test_every_model_folder_has_a_scenario():
+    named = {_folder(p) for p in SCENARIOS}
+    for name in model_names():
+        assert name in named, f"models/{name} has no scenario in renders/scenarios/ naming it"
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_folder_mjcf_matches_its_scenario(path):
+    if not plugin.load():
+        pytest.skip(f"native plugin not available: {plugin.REASON}")
+    import mujoco
+    name = _folder(path)
+    params = load_scenario(path).vehicle
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / name / f"{name}.xml"))
+    # Slide ranges: a folder may give its mechanism less travel than the hull allows (Slocum's
+    # battery moves +-2.2 cm), never more; everything else must equal the scenario's numbers.
+    check_model(m, params, hydro="plugin", slider_limits=False)
+    hull = slider_ranges(params)
+    for k, joint in enumerate(("mass_x", "mass_y", "mass_z")):
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        assert m.jnt_limited[j], joint
+        lo, hi = m.jnt_range[j]
+        assert hull[k][0] - 1e-12 <= lo < hi <= hull[k][1] + 1e-12, (joint, m.jnt_range[j], hull[k])
+
+
+def test_a_folder_with_another_vehicles_numbers_fails():
+    # The check must be able to fail: the glider's scenario against the paper vehicle's MJCF.
+    if not plugin.load():
+        pytest.skip(f"native plugin not available: {plugin.REASON}")
+    import mujoco
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "movingmass" / "movingmass.xml"))
+    with pytest.raises(ValueError, match="mismatch"):
+        check_model(m, load_scenario(data_dir("scenarios") / "rogue_glide.json").vehicle,
+                    hydro="plugin", slider_limits=False)
