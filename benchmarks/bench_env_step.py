@@ -1,0 +1,127 @@
+"""Cost of one Gymnasium env step and one dm_control task step against the raw physics of its steps.
+
+One control step of the task "descent" (4 RK4 physics steps of 5 ms, native plugin). Each round
+runs, in a shuffled order, --steps control steps of
+  gym       -- movingmass.envs.VehicleEnv.step (check, dm_control step, flat observation,
+               terminated/truncated)
+  dm        -- the dm_control Environment.step of the same task (before_step, physics.step,
+               reward, observation, termination)
+  raw       -- mujoco.rollout of the same model on the calling thread, one call of nstep = 4 per
+               control step with the controls gym applied in that round, from the same start
+               (the same trajectory, MuJoCo being deterministic): the physics alone, in C
+The actions are the damped law u = -K r_mbar - D r_mbar-dot on the observation, computed
+outside the timed calls; the time limit is infinite (no episode ends). Each variant's cost is its
+CPU time (time.process_time: the work done, which the other jobs of a shared machine disturb
+far less than the wall clock), the median over --repeat rounds; the ratios are to raw in the
+same run (issue 19 target 1: gym <= 2x, dm <= 2.5x).
+
+Command (docs/benchmarks.md): PYTHONPATH=src .venv/bin/python benchmarks/bench_env_step.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import random
+import sys
+import time
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from movingmass import envs
+
+K_GAIN = np.array([1500.0, 1500.0, 327.0])
+D_GAIN = np.array([300.0, 300.0, 100.0])
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def policy(obs: np.ndarray) -> np.ndarray:
+    """The damped law on a flat observation (15,): mass_position [9:12], mass_velocity [12:15]."""
+    return -K_GAIN * obs[9:12] - D_GAIN * obs[12:15]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=200, help="control steps per round and variant")
+    parser.add_argument("--repeat", type=int, default=11, help="rounds (every variant once in each)")
+    parser.add_argument("--seed", type=int, default=0, help="of the shuffled order")
+    args = parser.parse_args(argv)
+    if args.steps < 1 or args.repeat < 1:
+        parser.error("--steps and --repeat must be positive")
+
+    env = envs.VehicleEnv("descent", time_limit=float("inf"))
+    dm = env.dm_env
+    m, d = dm.physics.model.ptr, dm.physics.data.ptr
+    n_sub = int(round(dm.control_timestep() / m.opt.timestep))
+    pool, d_roll = rollout.Rollout(nthread=0), mujoco.MjData(m)
+    nstate = mujoco.mj_stateSize(m, _FULL)
+    obs, _ = env.reset(seed=0)
+    recorded = {}
+
+    def gym_round():
+        nonlocal obs
+        x0 = np.empty(nstate)
+        mujoco.mj_getState(m, d, x0, _FULL)
+        ctrls, spent = [], 0.0
+        for _ in range(args.steps):
+            a = policy(obs)
+            t0 = time.process_time()
+            obs, _, terminated, truncated, _ = env.step(a)
+            spent += time.process_time() - t0
+            ctrls.append(d.ctrl.copy())
+            assert not (terminated or truncated)
+        recorded["x0"], recorded["ctrl"] = x0, ctrls
+        return spent
+
+    def dm_round():
+        nonlocal obs
+        spent = 0.0
+        for _ in range(args.steps):
+            a = policy(obs)
+            t0 = time.process_time()
+            ts = dm.step(a)
+            spent += time.process_time() - t0
+            obs = np.concatenate(list(ts.observation.values()))
+        return spent
+
+    def raw_round():
+        if "x0" not in recorded:
+            gym_round()
+        x = recorded["x0"].copy()[None]
+        out = np.empty((1, n_sub, nstate))
+        ctrl = np.empty((1, n_sub, m.nu))
+        spent = 0.0
+        for c in recorded["ctrl"]:
+            ctrl[:] = c
+            t0 = time.process_time()
+            pool.rollout([m], [d_roll], x, ctrl, nstep=n_sub, state=out, skip_checks=True)
+            spent += time.process_time() - t0
+            x[0] = out[0, -1]
+        return spent
+
+    variants = {"gym": gym_round, "dm": dm_round, "raw": raw_round}
+    rng = random.Random(args.seed)
+    times = {k: [] for k in variants}
+    for _ in range(args.repeat):
+        order = list(variants)
+        rng.shuffle(order)
+        for name in order:
+            times[name].append(variants[name]() / args.steps * 1e6)
+    pool.close()
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    print(f"# {datetime.date.today()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; "
+          f"{args.steps} control steps ({n_sub} physics steps each) per round, median of {args.repeat} "
+          f"interleaved rounds, CPU time")
+    print("| variant | CPU [us/control step] (median) | min-max | / raw |")
+    print("|---|---|---|---|")
+    for name in variants:
+        print(f"| {name} | {med[name]:.1f} | {min(times[name]):.1f}-{max(times[name]):.1f} | "
+              f"{med[name] / med['raw']:.2f}x |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
