@@ -35,9 +35,14 @@ extern "C" {
 #define MMH_ATTR_K_Q "K_q"                      // pitch damping per Omega_s [kg s]
 #define MMH_ATTR_K_MY "K_MY"                    // yaw moment per beta [kg]
 #define MMH_ATTR_K_R "K_r"                      // yaw damping per Omega_n [kg s]
+#define MMH_ATTR_ALPHA_RANGE "alpha_range"      // "alpha_s alpha_e" [rad], 0 <= s < e <= pi
+#define MMH_ATTR_BETA_RANGE "beta_range"        // "beta_s beta_e" [rad], 0 <= s < e <= pi/2
 #define MMH_ATTR_ENGINE "engine"                // buoyancy engine actuator name, "" = none
+#define MMH_ATTR_DENSITY_PROFILE "density_profile"  // "d0 rho0 d1 rho1 ...": depth [m] -> kg/m^3
+#define MMH_ATTR_COMPRESSIBILITY "compressibility"  // hull eps [1/Pa]: V = V0 (1 - eps p)
 #define MMH_AUTO "auto"                         // derive from the body's single ellipsoid geom
-#define MMH_NATTRIBUTE 21
+#define MMH_NATTRIBUTE 25
+#define MMH_MAX_PROFILE 256                     // rows of density_profile
 
 // indices of the lift/drag coefficients in mmhHydro.k (the attribute order above)
 enum {
@@ -52,6 +57,9 @@ typedef struct mmhHydro_ {
   int dofadr;        // first dof of the hull's free joint: (v_w [3], Omega [3])
   int first;         // 1: the model's first instance of this plugin (rebuilds and factors M)
   int madr[21];      // addresses in mjData.M of the free-joint block's lower triangle (r >= c)
+  mjtNum trace_rigid;  // 3 x subtree mass + the linear dofs' armature: tr(M_lin,lin) of the rigid M
+  mjtNum trace_added;  // tr(Theta22) = tr(R Theta22 R^T): what the added inertia adds to it
+  mjtNum trace_tol;    // round-off allowance of a trace compare; 0: cannot tell (always rebuild)
   int auto_geom;     // the ellipsoid geom some "auto" value came from, -1: none
   mjtNum density;    // rho [kg/m^3]
   mjtNum volume;     // V [m^3]
@@ -63,9 +71,17 @@ typedef struct mmhHydro_ {
   int has_lift;                     // some lift/drag coefficient is nonzero
   mjtNum axes[9];                   // rows f (forward), s = n x f (starboard), n (down), body frame
   mjtNum k[MMH_NK];                 // K_D0 ... K_r, SI
+  mjtNum ranges[4];                 // alpha_s, alpha_e, beta_s, beta_e [rad]: Leonard & Graver's
+                                    // form inside the starts, the full envelope past the ends
   int engine;        // buoyancy engine actuator id, -1: none
   int engine_act;    // its activation address in mjData.act (dV [m^3])
   int engine_site;   // its site (on the hull body; position = m->site_pos)
+  int has_column;    // density_profile or compressibility given: buoyancy depends on depth
+  mjtNum compressibility;  // eps [1/Pa]
+  int nprofile;      // rows of the density profile, 0: the constant density
+  mjtNum profile_depth[MMH_MAX_PROFILE];     // d_k [m], strictly increasing (depth = -z)
+  mjtNum profile_density[MMH_MAX_PROFILE];   // rho_k [kg/m^3]
+  mjtNum profile_integral[MMH_MAX_PROFILE];  // integral_0^{d_k} rho(s) ds [kg/m^2]
 } mmhHydro;
 
 // Read and check an instance's configuration. Returns 0 on success; on failure -1 with a message
@@ -74,6 +90,16 @@ int mmh_hydro_configure(const mjModel* m, int instance, mmhHydro* h, char* err, 
 
 // M(free-joint block) += J^T Theta J, J = [[0, I], [R^T, 0]] (only the stored lower triangle).
 void mmh_hydro_add_mass(const mjModel* m, mjData* d, const mmhHydro* h);
+
+// What d->M holds on the instance's free joint, told from the trace of its linear block:
+// MMH_M_RIGID (as mj_makeM leaves it), MMH_M_AUGMENTED (rigid + J^T Theta J), MMH_M_UNKNOWN.
+enum { MMH_M_UNKNOWN = 0, MMH_M_RIGID, MMH_M_AUGMENTED };
+int mmh_hydro_mass_state(const mjData* d, const mmhHydro* h);
+
+// The water column at depth d [m] (= -z): the density rho(d) [kg/m^3] (the profile, linear, its
+// end values held beyond its ends; or the constant density) and its return value, the gauge
+// pressure p(d) = g integral_0^d rho [Pa], g = |gravity| [m/s^2].
+mjtNum mmh_hydro_column(const mmhHydro* h, mjtNum depth, mjtNum g, mjtNum* rho);
 
 // qfrc_passive += Kirchhoff/Munk terms, the J-dot term (relative to the current opt.wind),
 // buoyancy at the centre of buoyancy, and the optional damping, lift/drag and engine terms.

@@ -31,7 +31,7 @@ def test_fields_round_trip_through_json(tmp_path):
     assert load_scenario(path).to_dict() == sc.to_dict()
     # Defaults: still water, no engine, neutral, the ellipsoid's volume, every term off.
     d0 = movingmass.default_scenario().to_dict()
-    assert d0["environment"] == {"current": [0.0, 0.0, 0.0]} and d0["controller"]["pump_rate"] == []
+    assert d0["environment"] == {"current": [0.0, 0.0, 0.0], "density_profile": None} and d0["controller"]["pump_rate"] == []
     assert all(d0["vehicle"][k] is None for k in ("damping", "lift_drag", "buoyancy_engine", "hull_mass",
                                                   "displaced_volume"))
 
@@ -64,6 +64,10 @@ def test_both_models_agree_on_a_scenario_with_every_term():
     ({"vehicle": {"damping": {"linear": [-1, 0, 0, 0, 0, 0]}}}, "vehicle.damping.linear"),
     ({"vehicle": {"lift_drag": {"forward_axis": [1, 1, 0]}}}, "vehicle.lift_drag.forward_axis"),
     ({"vehicle": {"lift_drag": {"forward_axis": [0, 0, 1], "down_axis": [0, 0.6, 0.8]}}}, "orthogonal"),
+    ({"vehicle": {"lift_drag": {"alpha_range": [0.4, 0.2]}}}, r"vehicle.lift_drag.alpha_range must be \[start, end\]"),
+    ({"vehicle": {"lift_drag": {"alpha_range": [0.4, 4.0]}}}, "vehicle.lift_drag.alpha_range"),
+    ({"vehicle": {"lift_drag": {"beta_range": [0.2, 2.0]}}}, r"vehicle.lift_drag.beta_range .* <= pi/2"),
+    ({"vehicle": {"lift_drag": {"beta_range": [0.2]}}}, "vehicle.lift_drag.beta_range"),
     ({"vehicle": {"buoyancy_engine": {**ENGINE, "volume_range": [1e-3, -1e-3]}}}, "volume_range"),
     ({"vehicle": {"hull_mass": float("nan")}}, "vehicle.hull_mass"),
 ])

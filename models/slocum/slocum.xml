@@ -16,8 +16,13 @@
 <mujoco model="slocum">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- RK4 at 1 ms (the project's validated step); MuJoCo's own fluid model off. -->
-  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0"/>
+  <!-- RK4 at 1 ms (the project's validated step); MuJoCo's own fluid model off. Contacts off:
+       every geom is drawn only (contype = conaffinity = 0), so nothing, not even the scene's
+       seabed, can touch it, and MuJoCo's collision stage would otherwise cost ~8 % of every
+       step finding that out. -->
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0">
+    <flag contact="disable"/>
+  </option>
 
   <extension>
     <plugin plugin="movingmass.hydrodynamics">
@@ -54,6 +59,9 @@
         <config key="K_MY" value="100"/>
         <config key="K_p" value="-100"/>
         <config key="K_r" value="-100"/>
+        <!-- Hull compressibility eps [1/Pa] (gliderflight's default): V = V0 (1 - eps p), p the
+             gauge pressure at the centre of buoyancy; the pump's dV is not compressed. -->
+        <config key="compressibility" value="5e-10"/>
         <config key="engine" value="pump"/>
       </instance>
     </plugin>

@@ -17,7 +17,7 @@ import os as _os
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from movingmass.added_inertia import ellipsoid_added_inertia, shift_added_inertia
-from movingmass.control import damped_potential_shaping, equilibrium, hold_mass, potential_shaping, theorem51
+from movingmass.control.laws import damped_potential_shaping, equilibrium, hold_mass, potential_shaping, theorem51
 from movingmass.driver import Trajectory, simulate
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import case1_rhs, case2_rhs
@@ -43,7 +43,7 @@ __version__ = "0.1.0"
 
 # Loaded on first use (PEP 562): glide_control needs scipy.optimize and scipy.linalg (~0.5 s),
 # which `import movingmass` and the commands that do not fly glides should not pay for.
-_LAZY = {"GlideLQR": "movingmass.glide_control", "SawtoothPilot": "movingmass.glide_control"}
+_LAZY = {"GlideLQR": "movingmass.control.glide", "SawtoothPilot": "movingmass.control.glide"}
 
 
 def __getattr__(name):

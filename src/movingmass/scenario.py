@@ -17,7 +17,10 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
                                "K_beta", "K_L0", "K_L", "K_MR", "K_p", "K_M0", "K_M", "K_q",
                                "K_MY", "K_r"} (Leonard & Graver's names and units; missing: 0),
                   "buoyancy_engine": null | {"position": [3] (body, m), "volume_range":
-                               [dV_min, dV_max] (m^3), "max_rate": r (m^3/s)}},
+                               [dV_min, dV_max] (m^3), "max_rate": r (m^3/s)},
+                  "compressibility": eps (1/Pa, in [0, 1e-8]; 0: incompressible): the hull's
+                               volume is V0 (1 - eps p), p the gauge hydrostatic pressure at the
+                               centre of buoyancy; the engine's dV is added unchanged},
       "controller": {"type": "potential_shaping" | "damped_potential_shaping" | "hold" | "none",
                      "K": [k1, k2, k3] (N/m), "D": [d1, d2, d3] (N s/m),
                      "setpoint": [3] (body, m), "feedforward": [3] (N) (type "hold" only:
@@ -36,8 +39,16 @@ paper's Section 5 example; unknown keys are errors, to catch typos)::
       "t_final": seconds, "dt": seconds (the fixed-step models' step),
       "output_interval": null | seconds (the spacing of the output samples; null: dt; a whole
                          multiple of dt that divides t_final),
-      "environment": {"current": [3] (uniform current, world frame, m/s; [0, 0, 0])}
+      "environment": {"current": [3] (uniform current, world frame, m/s; [0, 0, 0]),
+                      "density_profile": null (constant vehicle.fluid_density) |
+                          [[depth, density], ...] (m, kg/m^3; depth = -z, the sea surface is
+                          z = 0; 2 to 256 rows, depths strictly increasing; linear between
+                          rows, the end densities held beyond them and above the surface)}
     }
+
+The density profile and the compressibility change the buoyancy only (the hull's and the
+engine's, docs/hydrodynamics.md, "The water column"); the added inertia, lift/drag and a neutral
+hull_mass keep vehicle.fluid_density.
 
 Every number must be a JSON number (not a string such as "1.5", not true/false). The initial
 mass must lie strictly inside the hull ellipsoid, sum ((r - c)_i / a_i)^2 < 1 (c: hull_centre; a
@@ -60,18 +71,19 @@ from pathlib import Path
 import numpy as np
 
 from movingmass._json import check_object, read_json_file
-from movingmass.control import (DOWN_QUATERNION, damped_potential_shaping, hold_mass, hold_mass_schedule,
-                                potential_shaping, volume_servo)
+from movingmass.control.laws import DOWN_QUATERNION, volume_servo
+from movingmass.control.registry import CONTROLLERS, build_controller
 from movingmass._paths import model_names
 from movingmass.errors import short
 from movingmass.params import VehicleParams, _positive, _vector
-from movingmass.reference.equations import state_to_case1, zero_control
+from movingmass.reference.equations import state_to_case1
+from movingmass.reference.step_limit import largest_stable_step
 from movingmass.state import State
 
 __all__ = ["Scenario", "ControllerSpec", "default_scenario", "load_scenario", "parse_scenario",
            "CONTROLLER_TYPES", "DEFAULT_SPEED", "DEFAULT_GAMMA", "MAX_STEPS", "MAX_SAMPLES"]
 
-CONTROLLER_TYPES = ("potential_shaping", "damped_potential_shaping", "hold", "none")
+CONTROLLER_TYPES = tuple(CONTROLLERS)  # the laws a scenario can name (movingmass.control.registry)
 # Section 5 example: descent at 0.5 m/s (a typical glider speed) with the mass 0.3 m below the
 # centre of buoyancy, about twice Theorem 5.1's gamma_crit = 0.154 m (docs/model.md).
 DEFAULT_SPEED = 0.5
@@ -89,7 +101,7 @@ class ControllerSpec:
     """Controller of a scenario: type, K (3,) [N/m], D (3,) [N s/m], the buoyancy engine's
     pump_rate schedule: ((t_0, rate_0), (t_1, rate_1), ...) [s, m^3/s], linear between the
     breakpoints, rate_0 before t_0 and the last rate after the last (empty: no pumping), and the
-    "hold" servo's setpoint (3,) [m] and feedforward (3,) [N] (:func:`movingmass.control.hold_mass`)."""
+    "hold" servo's setpoint (3,) [m] and feedforward (3,) [N] (:func:`movingmass.control.laws.hold_mass`)."""
 
     type: str = "potential_shaping"
     K: tuple = (0.0, 0.0, 0.0)
@@ -106,16 +118,9 @@ class ControllerSpec:
     pump_max_rate: float = 0.0
 
     def build(self):
-        """The control callable u(t, State) -> (3,) [N]."""
-        if self.type == "none":
-            return zero_control
-        if self.type == "potential_shaping":
-            return potential_shaping(self.K)
-        if self.type == "hold":
-            if self.setpoint_schedule:
-                return hold_mass_schedule(self.setpoint_schedule, self.feedforward, self.K, self.D)
-            return hold_mass(self.setpoint, self.feedforward, self.K, self.D)
-        return damped_potential_shaping(self.K, self.D)
+        """The control callable u(t, State) -> (3,) [N] (:func:`movingmass.control.build_controller`)."""
+        return build_controller(self.type, self.K, self.D, self.setpoint, self.feedforward,
+                                self.setpoint_schedule)
 
     def build_pump(self):
         """The pump callable rate(t, State) -> [m^3/s], or None without a schedule."""
@@ -182,17 +187,19 @@ class Scenario:
 
     def to_dict(self) -> dict:
         """The JSON-ready dictionary (every default filled in)."""
+        vehicle = self.vehicle.to_dict()   # its density_profile is the scenario's environment's
         return {
             "name": self.name,
             "model": self.model,
-            "vehicle": self.vehicle.to_dict(),
+            "vehicle": vehicle,
             "controller": self.controller.to_dict(),
             "initial": {k: np.asarray(v).tolist() for k, v in self.initial._asdict().items()},
             "t_final": self.t_final,
             "dt": self.dt,
             # null when it is dt, so that with_(dt=...) keeps "every step" rather than failing
             "output_interval": None if self.output_step == self.dt else self.output_interval,
-            "environment": {"current": np.asarray(self.current).tolist()},
+            "environment": {"current": np.asarray(self.current).tolist(),
+                            "density_profile": vehicle.pop("density_profile")},
         }
 
     def to_json(self) -> str:
@@ -208,10 +215,12 @@ def _default_dict() -> dict:
     q_tilt = np.array([math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0])
     from movingmass._linalg import quat_mul
     quat = quat_mul(DOWN_QUATERNION, q_tilt)
+    vehicle_dict = vehicle.to_dict()
+    profile = vehicle_dict.pop("density_profile")   # environment.density_profile in a scenario
     return {
         "name": "section5",
         "model": "movingmass",
-        "vehicle": vehicle.to_dict(),
+        "vehicle": vehicle_dict,
         "controller": {"type": "potential_shaping", "K": [DEFAULT_K12, DEFAULT_K12, k3],
                        "D": [0.0, 0.0, 0.0], "pump_rate": [], "setpoint": [0.0, 0.0, 0.0],
                        "feedforward": [0.0, 0.0, 0.0], "setpoint_schedule": [],
@@ -223,7 +232,7 @@ def _default_dict() -> dict:
         "t_final": 20.0,
         "dt": 0.001,
         "output_interval": None,
-        "environment": {"current": [0.0, 0.0, 0.0]},
+        "environment": {"current": [0.0, 0.0, 0.0], "density_profile": profile},
     }
 
 
@@ -333,6 +342,27 @@ def _check_mass_position(where: str, r: np.ndarray, vehicle: VehicleParams) -> N
                          f"(the largest box inside the hull): MuJoCo would start with its limits violated")
 
 
+def _check_step(dt: float, vehicle: VehicleParams, controller: ControllerSpec, initial: State,
+                current: np.ndarray) -> None:
+    """scenario.dt within the largest stable RK4 step of the linearization at the initial state
+    (movingmass.reference.step_limit; the rule is docs/reliability.md's "The step")."""
+    control = controller.build()
+    if np.any(current != 0):   # the equations hold in the water's frame
+        from movingmass.reference.water import ground_frame_callable, to_water_frame
+        initial, control = to_water_frame(initial, 0.0, current), ground_frame_callable(control, current)
+    h_max, lam = largest_stable_step(vehicle.arrays(), initial, control)
+    if np.isnan(h_max):
+        raise ValueError("scenario.initial: the equations of motion at the initial state overflow "
+                         "double precision (their linearization is not finite): the velocities, "
+                         "angular velocities or gains are too large")
+    if dt > h_max:
+        raise ValueError(f"scenario.dt = {dt:g} s is larger than the largest stable RK4 step, "
+                         f"{h_max:.3g} s, for the vehicle's fastest mode at the initial state "
+                         f"(eigenvalue {lam.real:.3g}{lam.imag:+.3g}i 1/s; docs/reliability.md "
+                         f"\"The step\"): set dt <= {h_max:.3g} s, or lower the gains, damping or "
+                         f"speeds that make the mode fast")
+
+
 def _whole(ratio: float) -> bool:
     return abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
 
@@ -342,7 +372,7 @@ def parse_scenario(data: dict) -> Scenario:
     d = _merge(_default_dict(), data, "scenario")
     v = d["vehicle"]
     try:
-        vehicle = VehicleParams(**v)
+        vehicle = VehicleParams(**v, density_profile=d["environment"]["density_profile"])
     except ValueError as exc:
         raise ValueError(f"scenario.{exc}") from None
 
@@ -443,6 +473,7 @@ def parse_scenario(data: dict) -> Scenario:
         raise ValueError(f"scenario: {samples:.3g} output samples (t_final / output_interval + 1) is "
                          f"more than {MAX_SAMPLES:.0e} (MAX_SAMPLES, ~1.5 KB each in memory): set "
                          f"scenario.output_interval to at least {t_final / (MAX_SAMPLES - 1):.3g} s")
+    _check_step(dt, vehicle, controller, initial, current)
     if not isinstance(d["name"], str):
         raise ValueError(f"scenario.name must be a string, got {short(d['name'])}")
     if len(d["name"]) > 200:

@@ -1,7 +1,7 @@
-"""Steady glides in the vertical plane (GLIDER.md section 4; Leonard & Graver 2001) and steady
-spirals (section 6; Zhang, Yu, Zhang & Zhang, Ocean Engineering 60, 2013).
+"""Steady glides in the vertical plane (docs/glider.md; Leonard & Graver 2001) and steady
+spirals (Zhang, Yu, Zhang & Zhang, Ocean Engineering 60, 2013).
 
-Conventions (GLIDER.md section 2): body axes e1 forward, e2 starboard, e3 down; the hull's
+Conventions (docs/glider.md, Conventions): body axes e1 forward, e2 starboard, e3 down; the hull's
 velocity relative to the water v = (v1, 0, v3), speed V = |v|, angle of attack
 alpha = atan2(v3, v1); pitch theta (nose up positive) and glide-path angle xi (climbing positive,
 a dive is negative) with theta = xi + alpha. In MuJoCo's z-up world the attitude of pitch theta
@@ -10,7 +10,7 @@ Gamma = R^T k = (-sin theta, 0, cos theta).
 
 Two ways to a glide, which agree to round-off (tests/test_glide.py):
 
-* :func:`closed_form_glide`: the formulas of GLIDER.md section 4 (alpha, m0, theta, r_p1 from
+* :func:`closed_form_glide`: Leonard & Graver's closed forms (alpha, m0, theta, r_p1 from
   xi, V and a chosen r_p3), valid for a hull with r_g = 0, the centre of buoyancy and the engine
   at the body origin, no damping and zero rate coefficients (what the closed forms assume);
 * :func:`steady_glide` / :func:`glide_from_pitch`: a root solve of the full reference vector
@@ -40,6 +40,8 @@ from movingmass.reference.equations import State, case2_rhs, state_to_case2
 
 __all__ = [
     "NoSteadyGlide",
+    "check_mass_in_hull",
+    "MAX_SPEED",
     "SteadyGlide",
     "SteadySpiral",
     "closed_form_glide",
@@ -66,7 +68,7 @@ class NoSteadyGlide(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class SteadyGlide:
-    """A steady glide in the vertical plane. Angles [rad]; GLIDER.md's signs (a dive: xi, theta < 0)."""
+    """A steady glide in the vertical plane. Angles [rad]; docs/glider.md's signs (a dive: xi, theta < 0)."""
 
     glide_angle: float          # xi
     speed: float                # V [m/s]
@@ -123,9 +125,13 @@ def _coefficients(params: VehicleParams) -> dict:
         raise ValueError("vehicle.lift_drag is required for a steady glide (no lift or drag: it would "
                          "sink or rise vertically)")
     k = ld.coefficients
-    if not (k["K_L"] > 0 and k["K_D"] > 0 and k["K_D0"] >= 0 and k["K_L0"] >= 0):
-        raise ValueError(f"steady glides need K_L > 0, K_D > 0, K_D0 >= 0, K_L0 >= 0 (GLIDER.md "
-                         f"section 4), got K_L {k['K_L']}, K_D {k['K_D']}, K_D0 {k['K_D0']}, K_L0 {k['K_L0']}")
+    # K_L0 may have either sign (a cambered wing, or one set at a negative incidence, as the
+    # Seawing's): the closed forms hold for both, and the root solves start from them. These
+    # three are what a glide needs at all: lift that grows with alpha, drag that grows with it,
+    # and no thrust at alpha = 0.
+    if not (k["K_L"] > 0 and k["K_D"] > 0 and k["K_D0"] >= 0):
+        raise ValueError(f"steady glides need K_L > 0, K_D > 0, K_D0 >= 0 (docs/glider.md), "
+                         f"got K_L {k['K_L']}, K_D {k['K_D']}, K_D0 {k['K_D0']}")
     return k
 
 
@@ -133,14 +139,14 @@ def _check_plane_axes(params: VehicleParams) -> None:
     ld = params.lift_drag
     if not (np.allclose(ld.forward_axis, (1, 0, 0), atol=1e-12) and np.allclose(ld.down_axis, (0, 0, 1), atol=1e-12)):
         raise ValueError(f"steady glides are solved for lift_drag.forward_axis (1, 0, 0) and down_axis "
-                         f"(0, 0, 1) (GLIDER.md's e1, e3), got {ld.forward_axis.tolist()} and "
+                         f"(0, 0, 1) (docs/glider.md's e1, e3), got {ld.forward_axis.tolist()} and "
                          f"{ld.down_axis.tolist()}")
 
 
 def shallowest_glide_angles(params: VehicleParams) -> tuple[float, float]:
     """(xi_dive_max, xi_climb_min) [rad]: the shallowest dive (negative) and climb (positive).
 
-    The square root of GLIDER.md section 4 is real only where tan(xi) lies outside
+    The square root of Leonard & Graver's alpha(xi) is real only where tan(xi) lies outside
     2 (K_D/K_L) (K_L0/K_L -+ sqrt((K_L0/K_L)^2 + K_D0/K_D)); for K_L0 = 0 the bound is
     |xi| = atan(2 (K_D/K_L) sqrt(K_D0/K_D)) either way.
     """
@@ -163,15 +169,37 @@ def _check_angle(params: VehicleParams, xi: float) -> None:
                             f"possible {'dive' if xi < 0 else 'climb'} is {np.degrees(bound):.4f} deg")
 
 
+# Ten times the fastest torpedo: beyond it lift and drag K V^2 leave the solver's range (at
+# 1e6 m/s its Jacobian was singular to round-off, "Singular matrix"; 1e308 overflowed, "(34,
+# 'Numerical result out of range')").
+MAX_SPEED = 1e3
+
+
 def _check_speed(speed: float) -> float:
     speed = float(speed)
-    if not np.isfinite(speed) or speed <= 0:
-        raise ValueError(f"speed must be a positive number [m/s], got {speed!r}")
+    if not np.isfinite(speed) or not 0 < speed <= MAX_SPEED:
+        raise ValueError(f"speed must be in (0, {MAX_SPEED:g}] m/s, got {speed!r}")
     return speed
 
 
+def check_mass_in_hull(params: VehicleParams, r, what: str) -> None:
+    """ValueError (NoSteadyGlide) unless r (3,) [m] lies strictly inside the hull ellipsoid,
+    sum(((r - c)/a)^2) < 1: the rule of every mode (glide, glide from pitch, spiral), and of the
+    scenario's initial mass (the point mass cannot sit in or beyond the hull's skin)."""
+    c, a = params.hull_centre, params.semi_axes
+    r = np.asarray(r, dtype=float)
+    radius2 = float(np.sum(((r - c) / a) ** 2))
+    if not radius2 < 1.0:
+        raise NoSteadyGlide(f"{what}: the mass at {np.round(r, 9).tolist()} m is not inside the hull "
+                            f"ellipsoid (centre {c.tolist()}, semi-axes {a.tolist()}): "
+                            f"sum(((r - c)/a)^2) = {radius2:.6g}, must be < 1")
+
+
 def _alpha_of(k: dict, xi: float) -> float:
-    """GLIDER.md section 4's alpha(xi) (the '-1 + sqrt' branch, small |alpha|); nan if too shallow."""
+    """Leonard & Graver's alpha(xi) (the '-1 + sqrt' branch, small |alpha|); nan if too shallow.
+
+    The root of K_D alpha^2 + K_L tan(xi) alpha + K_D0 + K_L0 tan(xi) = 0 (drag and lift balance
+    across the path), for either sign of K_L0."""
     cot = 1.0 / np.tan(xi)
     disc = 1.0 - 4.0 * k["K_D"] / k["K_L"] ** 2 * cot * (k["K_D0"] * cot + k["K_L0"])
     if disc < 0:   # shallower than the bound: no glide (nan, so no root is found there)
@@ -196,8 +224,10 @@ def _check_engine(params: VehicleParams, dv: float, m0: float) -> None:
 
 def _mass_z(params: VehicleParams, mass_z: float) -> float:
     r3 = float(mass_z)
-    if not np.isfinite(r3):
-        raise ValueError(f"mass_z (r_p3) must be a finite number [m], got {mass_z!r}")
+    c3, a3 = float(params.hull_centre[2]), float(params.semi_axes[2])
+    if not np.isfinite(r3) or not abs(r3 - c3) < a3:
+        raise ValueError(f"mass_z (r_p3) must be a finite number [m] inside the hull, |r_p3 - c_3| < "
+                         f"a_3 = {a3:g} m about c_3 = {c3:g} m, got {mass_z!r}")
     return r3
 
 
@@ -215,7 +245,7 @@ def _glide(params, xi, speed, alpha, m0, r_p, check_engine=True) -> SteadyGlide:
 # ----- (a) the closed forms -----------------------------------------------------------------------
 def closed_form_glide(params: VehicleParams, glide_angle: float, speed: float, mass_z: float = 0.0,
                       check_engine: bool = True) -> SteadyGlide:
-    """GLIDER.md section 4: the glide of angle xi [rad] at speed V [m/s] with r_p3 = mass_z [m].
+    """Leonard & Graver's closed forms: the glide of angle xi [rad] at speed V [m/s] with r_p3 = mass_z [m].
 
     Assumes what the closed forms assume (r_g = 0, CB and engine at the origin, no damping, no
     rate coefficients, diagonal added inertia): use :func:`steady_glide` for anything else.
@@ -237,7 +267,10 @@ def closed_form_glide(params: VehicleParams, glide_angle: float, speed: float, m
     m_f1, m_f3 = params.theta[3, 3], params.theta[5, 5]
     r1 = -r3 * np.tan(theta) + ((m_f3 - m_f1) * v1 * v3 + (k["K_M0"] + k["K_M"] * alpha) * speed ** 2) \
         / (mbar * g * np.cos(theta))
-    return _glide(params, xi, speed, alpha, float(m0), (r1, 0.0, r3), check_engine)
+    out = _glide(params, xi, speed, alpha, float(m0), (r1, 0.0, r3), check_engine)
+    if check_engine:
+        check_mass_in_hull(params, out.mass_position, f"the closed-form glide at {np.degrees(xi):.6g} deg")
+    return out
 
 
 # ----- (b) root solves of the full vector field ---------------------------------------------------
@@ -260,8 +293,13 @@ def _scale(params: VehicleParams) -> float:
 def _solve(fun, x0, what: str, scale: float):
     from scipy.optimize import least_squares   # here: importing the tasks must not load scipy.optimize
 
-    sol = least_squares(fun, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    worst = float(np.abs(fun(sol.x)).max())
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            sol = least_squares(fun, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+            worst = float(np.abs(fun(sol.x)).max())
+    except (OverflowError, np.linalg.LinAlgError, FloatingPointError) as exc:
+        raise NoSteadyGlide(f"no steady glide found for {what}: the root solve left double precision "
+                            f"({exc}); the inputs are beyond the vehicle's range") from None
     if not np.all(np.isfinite(sol.x)) or worst > RESIDUAL_RTOL * scale:
         raise NoSteadyGlide(f"no steady glide found for {what} (the root solve stopped with a residual of "
                             f"{worst:.3g}, bound {RESIDUAL_RTOL * scale:.3g})")
@@ -300,24 +338,39 @@ def steady_glide(params: VehicleParams, glide_angle: float, speed: float, mass_z
     m0 = params.net_buoyancy - rho * dv
     alpha = float(np.arctan2(v3, v1))
     out = _glide(params, theta - alpha, float(np.hypot(v1, v3)), alpha, m0, (r1, 0.0, r3), check_engine)
+    check_mass_in_hull(params, out.mass_position, f"the glide at {np.degrees(xi):.6g} deg, {speed:.6g} m/s")
     return dataclasses.replace(out, velocity=np.array([v1, 0.0, v3]))
 
 
 def _alpha_from_pitch(k: dict, theta: float, m0: float) -> float:
-    """The small-|alpha| root of alpha = alpha_closed(theta - alpha) (alpha of the sign of -m0)."""
+    """The smallest-|alpha| root of alpha = alpha_closed(theta - alpha).
+
+    Searched on both sides of alpha = 0: with K_L0 != 0 the small-|alpha| branch crosses zero (a
+    steep climb of a wing with K_L0 < 0 flies at alpha > 0: its lift K_L0 + K_L alpha must be
+    negative there, which alpha in (0, -K_L0 / K_L) gives), so the sign of -m0 does not fix it.
+    """
     sign = 1.0 if m0 > 0 else -1.0
     h = lambda a: _alpha_of(k, theta - a) - a
-    # xi = theta - alpha must stay a dive (m0 > 0) or a climb and steeper than the bound.
-    grid = sign * np.linspace(0.0, np.pi / 2 - 1e-9, 20001)
-    xs = theta - grid
-    ok = (np.abs(xs) < np.pi / 2) & (np.sign(xs) == -sign)
-    vals = np.array([h(a) if o else np.nan for a, o in zip(grid, ok)])
-    for i in range(len(grid) - 1):
-        if np.isfinite(vals[i]) and np.isfinite(vals[i + 1]) and vals[i] * vals[i + 1] <= 0:
-            from scipy.optimize import brentq   # here, as in _solve
+    from scipy.optimize import brentq   # here, as in _solve
 
-            return float(brentq(h, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
-    raise NoSteadyGlide("no angle of attack balances lift and drag at this pitch")
+    # xi = theta - alpha must stay a dive (m0 > 0) or a climb and steeper than the bound; the
+    # grid runs outwards from alpha = 0 on each side, so the first bracket is the smallest |alpha|.
+    best = None
+    for side in (1.0, -1.0):
+        grid = side * np.linspace(0.0, np.pi / 2 - 1e-9, 20001)
+        xs = theta - grid
+        ok = (np.abs(xs) < np.pi / 2) & (np.sign(xs) == -sign)
+        vals = np.array([h(a) if o else np.nan for a, o in zip(grid, ok)])
+        for i in range(len(grid) - 1):
+            if np.isfinite(vals[i]) and np.isfinite(vals[i + 1]) and vals[i] * vals[i + 1] <= 0:
+                root = float(brentq(h, min(grid[i], grid[i + 1]), max(grid[i], grid[i + 1]),
+                                    xtol=1e-15, rtol=1e-15))
+                if best is None or abs(root) < abs(best):
+                    best = root
+                break
+    if best is None:
+        raise NoSteadyGlide("no angle of attack balances lift and drag at this pitch")
+    return best
 
 
 def glide_from_pitch(params: VehicleParams, pitch: float, net_buoyancy: float, mass_z: float = 0.0,
@@ -371,6 +424,8 @@ def glide_from_pitch(params: VehicleParams, pitch: float, net_buoyancy: float, m
                         f"pitch {np.degrees(theta):.6g} deg, m0 {m0:.6g} kg", scale)
     alpha = float(np.arctan2(v3, v1))
     out = _glide(params, theta - alpha, float(np.hypot(v1, v3)), alpha, m0, (r1, 0.0, r3), False)
+    check_mass_in_hull(params, out.mass_position, f"the glide at pitch {np.degrees(theta):.6g} deg, "
+                                                  f"m0 {m0:.6g} kg")
     return dataclasses.replace(out, velocity=np.array([v1, 0.0, v3]), pitch=theta)
 
 
@@ -540,7 +595,7 @@ _MAX_TURN = np.radians(10.0)
 
 @dataclasses.dataclass(frozen=True)
 class SteadySpiral:
-    """A steady spiral (a steady glide when it does not turn). Angles [rad], GLIDER.md's signs.
+    """A steady spiral (a steady glide when it does not turn). Angles [rad], docs/glider.md's signs.
 
     speed V [m/s]; alpha = atan2(v3, v1), beta = asin(v2 / V); pitch theta (nose up positive) and
     roll phi (starboard wing down positive), the ZYX Euler angles of the attitude (heading 0 at
@@ -641,11 +696,7 @@ def _check_spiral_inputs(params: VehicleParams, mass_position, engine_volume) ->
         r = None
     if r is None or r.shape != (3,) or not np.all(np.isfinite(r)):
         raise ValueError(f"mass_position must be three finite numbers [m] (body axes), got {mass_position!r}")
-    c, a = params.hull_centre, params.semi_axes
-    radius2 = float(np.sum(((r - c) / a) ** 2))
-    if not radius2 < 1.0:
-        raise ValueError(f"mass_position {r.tolist()} is not inside the hull ellipsoid (centre "
-                         f"{c.tolist()}, semi-axes {a.tolist()}): sum(((r - c)/a)^2) = {radius2:.6g}, must be < 1")
+    check_mass_in_hull(params, r, "mass_position")
     try:
         dv = float(engine_volume)
     except (TypeError, ValueError):
@@ -662,7 +713,7 @@ def _check_spiral_inputs(params: VehicleParams, mass_position, engine_volume) ->
 
 
 def _planar_guess(params: VehicleParams, k: dict, m0: float, r1: float, r3: float) -> np.ndarray:
-    """x = (v1, 0, v3, 0, theta, 0) of the closed-form glide (GLIDER.md section 4) whose r_p1 is r1.
+    """x = (v1, 0, v3, 0, theta, 0) of the closed-form glide whose r_p1 is r1.
 
     Glide angles from the shallowest to 89 deg on the side m0 gives (heavy: a dive), on the
     small-|alpha| branch of Leonard & Graver; the crossing of r_p1(xi) nearest to the shallowest
@@ -690,7 +741,7 @@ def _planar_guess(params: VehicleParams, k: dict, m0: float, r1: float, r3: floa
         lo, hi = r1 + r1s.min(), r1 + r1s.max()
         raise NoSteadyGlide(f"no steady glide with net buoyancy m0 = {m0:.6g} kg and r_p3 = {r3:.6g} m has "
                             f"r_p1 = {r1:.6g} m: its glides between {np.degrees(xs[0]):+.4f} and +-89 deg "
-                            f"hold the mass at r_p1 in [{lo:.6g}, {hi:.6g}] m (GLIDER.md section 4)")
+                            f"hold the mass at r_p1 in [{lo:.6g}, {hi:.6g}] m")
     g = guesses[int(cross_at[0])]
     return np.array([g.velocity[0], 0.0, g.velocity[2], 0.0, g.pitch, 0.0])
 
@@ -779,7 +830,7 @@ def spiral_eigenvalues(params: VehicleParams, spiral: SteadySpiral, K=(0.0, 0.0,
 
     The spiral is an equilibrium of the reduced state x2 = (Pi, P, Gamma, r, P_mbar) (15,): the
     heading and position it drops are cyclic. The mass is driven by the servo of
-    :func:`movingmass.control.hold_mass`, u = u_spiral - K (r - r_p) - D r-dot (K, D (3,) [N/m],
+    :func:`movingmass.control.laws.hold_mass`, u = u_spiral - K (r - r_p) - D r-dot (K, D (3,) [N/m],
     [N s/m]); the engine holds its volume. Central differences of step ``step``; the structural
     zero of |Gamma| (a Casimir) is dropped. Sorted by decreasing real part (the first is the
     least stable mode).

@@ -11,6 +11,8 @@ order. Every wrench is (torque, force) in body axes about the body origin unless
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from movingmass.mujoco.hydro import HydroDescription
@@ -21,7 +23,7 @@ def _cross(a, b) -> np.ndarray:
 
 
 __all__ = ["relative_twist", "added_mass_block", "ideal_fluid_wrench", "damping_wrench",
-           "lift_drag_wrench", "buoyancy_qfrc", "qfrc_free_joint"]
+           "lift_drag_wrench", "buoyancy_qfrc", "water_column", "qfrc_free_joint"]
 
 
 def relative_twist(R: np.ndarray, qvel: np.ndarray, current: np.ndarray):
@@ -63,12 +65,32 @@ def damping_wrench(d_lin: np.ndarray, d_quad: np.ndarray, omega: np.ndarray, v_r
     return w[:3], w[3:]
 
 
-def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
-    """Leonard & Graver's lift, drag, side force and moments (GLIDER.md section 3), (tau, f).
+def _blend_weight(x: float, start: float, end: float) -> float:
+    """Leonard & Graver's share: 1 for |x| <= start, 0 for |x| >= end, 1 - S(t) between, with
+    t = (|x| - start) / (end - start) and S(t) = 35 t^4 - 84 t^5 + 70 t^6 - 20 t^7 (C3)."""
+    t = (abs(x) - start) / (end - start)
+    if t <= 0.0:
+        return 1.0
+    if t >= 1.0:
+        return 0.0
+    return 1.0 - t ** 4 * (35.0 - 84.0 * t + 70.0 * t ** 2 - 20.0 * t ** 3)
 
-    In the axes (f, s, n) of the description: alpha = atan2(v_n, v_f), beta = asin(v_s / V); the
-    flow-frame forces (-D, SF, -L) and moments (T1, T2, T3) are rotated by R_BC. Every term has a
-    factor V^2, so the wrench is zero (not NaN) at V = 0.
+
+def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
+    """Lift, drag, side force and moments at every angle (docs/hydrodynamics.md section 7), (tau, f).
+
+    In the axes (f, s, n) of the description: alpha = atan2(v_n, v_f), beta = asin(v_s / V).
+    Leonard & Graver's flow-frame forces (-D, SF, -L) and moments (T1, T2, T3), rotated by R_BC,
+    hold for |alpha| <= alpha_s and |beta| <= beta_s; beyond alpha_e or beta_e the full-envelope
+    form holds, and between them the two are blended with the C3 weight w(alpha) w(beta). The
+    full-envelope form is written here in (f, s, n) components of u = v_r / V, where it is a
+    polynomial (so visibly smooth at every angle, alpha = +-pi and beta = +-pi/2 included):
+
+        F / V^2 = -(K_D0 + K_D u_n^2) u + K_beta u_s e_2 + u_f (K_L0 + K_L u_n) (u_n, 0, -u_f)
+        T / V^2 = K_MR u_s u + (K_M0 u_f + K_M u_n) e_2 + K_MY u_s (-u_n, 0, u_f)
+                  + (K_p Om_f, K_q Om_s, K_r Om_n),     e_2 = (-u_f u_s, 1 - u_s^2, -u_n u_s).
+
+    Every term has a factor V^2, so the wrench is zero (not NaN) at V = 0.
     """
     axes = np.stack([h.forward_axis, h.starboard_axis, h.down_axis])   # rows f, s, n
     vf, vs, vn = axes @ v_r
@@ -80,17 +102,63 @@ def lift_drag_wrench(h: HydroDescription, omega: np.ndarray, v_r: np.ndarray):
                   "K_MY", "K_r"), h.coefficients))
     of, os_, on = axes @ omega
     q = V * V
-    drag = (k["K_D0"] + k["K_D"] * a * a) * q
-    side = k["K_beta"] * b * q
-    lift = (k["K_L0"] + k["K_L"] * a) * q
-    moments = np.array([(k["K_MR"] * b + k["K_p"] * of) * q,
-                        (k["K_M0"] + k["K_M"] * a + k["K_q"] * os_) * q,
-                        (k["K_MY"] * b + k["K_r"] * on) * q])
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    r_bc = np.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0.0], [sa * cb, -sa * sb, ca]])
-    force = axes.T @ (r_bc @ np.array([-drag, side, -lift]))
-    torque = axes.T @ (r_bc @ moments)
-    return torque, force
+    w = _blend_weight(a, *h.alpha_range) * _blend_weight(b, *h.beta_range)
+    force = torque = np.zeros(3)
+    if w > 0.0:   # Leonard & Graver's
+        drag = (k["K_D0"] + k["K_D"] * a * a) * q
+        side = k["K_beta"] * b * q
+        lift = (k["K_L0"] + k["K_L"] * a) * q
+        moments = np.array([(k["K_MR"] * b + k["K_p"] * of) * q,
+                            (k["K_M0"] + k["K_M"] * a + k["K_q"] * os_) * q,
+                            (k["K_MY"] * b + k["K_r"] * on) * q])
+        ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+        r_bc = np.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0.0], [sa * cb, -sa * sb, ca]])
+        force = r_bc @ np.array([-drag, side, -lift])
+        torque = r_bc @ moments
+    if w < 1.0:   # the full envelope, blended in
+        uf, us, un = vf / V, vs / V, vn / V
+        u = np.array([uf, us, un])
+        e2 = np.array([-uf * us, 1.0 - us * us, -un * us])
+        fe = (-(k["K_D0"] + k["K_D"] * un * un) * u + k["K_beta"] * us * e2
+              + uf * (k["K_L0"] + k["K_L"] * un) * np.array([un, 0.0, -uf])) * q
+        te = (k["K_MR"] * us * u + (k["K_M0"] * uf + k["K_M"] * un) * e2
+              + k["K_MY"] * us * np.array([-un, 0.0, uf])
+              + np.array([k["K_p"] * of, k["K_q"] * os_, k["K_r"] * on])) * q
+        force, torque = w * force + (1.0 - w) * fe, w * torque + (1.0 - w) * te
+    return axes.T @ torque, axes.T @ force
+
+
+def _walk(table: np.ndarray, cumulative: np.ndarray, depth: float):
+    """(integral_{d_0}^{depth} rho [kg/m^2], given the integrals ``cumulative`` from d_0 to each
+    row, and rho [kg/m^3]) of a profile table (n, 2): linear between rows, the ends held."""
+    d, r = table[:, 0], table[:, 1]
+    if depth <= d[0]:
+        return cumulative[0] + r[0] * (depth - d[0]), r[0]
+    if depth >= d[-1]:
+        return cumulative[-1] + r[-1] * (depth - d[-1]), r[-1]
+    k = int(np.searchsorted(d, depth, side="right")) - 1     # d[k] <= depth < d[k + 1]
+    slope = (r[k + 1] - r[k]) / (d[k + 1] - d[k])
+    x = depth - d[k]
+    return cumulative[k] + r[k] * x + 0.5 * slope * x * x, r[k] + slope * x
+
+
+@functools.lru_cache(maxsize=64)   # per description (identity: eq=False), like the plugin's cache
+def _column_integrals(h: HydroDescription) -> np.ndarray:
+    """(n,) integral_0^{d_k} rho(s) ds [kg/m^2] at the rows: trapezoids (exact for a linear rho)
+    from the first row, shifted to start at the surface d = 0."""
+    d, r = h.density_profile[:, 0], h.density_profile[:, 1]
+    from_first = np.concatenate([[0.0], np.cumsum(0.5 * (r[:-1] + r[1:]) * np.diff(d))])
+    return from_first - _walk(h.density_profile, from_first, 0.0)[0]
+
+
+def water_column(h: HydroDescription, depth: float, g: float):
+    """(rho [kg/m^3], gauge pressure p [Pa]) at ``depth`` [m] (= -z, the sea surface is z = 0):
+    rho from the profile (or the constant density), p = g integral_0^depth rho, g = |gravity|.
+    Beyond the table's ends (and above the surface) its end densities are held."""
+    if h.density_profile is None:
+        return h.density, g * h.density * depth
+    integral, rho = _walk(h.density_profile, _column_integrals(h), float(depth))
+    return float(rho), g * float(integral)
 
 
 def buoyancy_qfrc(displaced_mass: float, gravity: np.ndarray, R: np.ndarray, point: np.ndarray):
@@ -100,10 +168,13 @@ def buoyancy_qfrc(displaced_mass: float, gravity: np.ndarray, R: np.ndarray, poi
 
 
 def qfrc_free_joint(h: HydroDescription, R: np.ndarray, qvel: np.ndarray, gravity, current,
-                    engine_volume: float = 0.0, engine_position=None) -> np.ndarray:
+                    engine_volume: float = 0.0, engine_position=None, origin=None) -> np.ndarray:
     """Every velocity and buoyancy term as qfrc_passive (6,) on the free joint's (lin world, ang
     body) dofs. gravity: opt.gravity, or None when gravity is disabled (no buoyancy then, as no
-    weight); engine_volume dV [m^3] acts at engine_position (body frame)."""
+    weight); engine_volume dV [m^3] acts at engine_position (body frame). origin: (3,) the body
+    origin's world position, needed (only) with a water column (h.has_column): the hull then
+    displaces rho(d_B) V (1 - eps p(d_B)) at the depth d_B = -z of its centre of buoyancy, and
+    the engine rho(d_e) dV at the depth of its site."""
     omega, v_r = relative_twist(R, qvel, np.asarray(current, dtype=float))
     tau, f = ideal_fluid_wrench(h.added_inertia, omega, v_r)
     if h.has_damping:
@@ -114,9 +185,17 @@ def qfrc_free_joint(h: HydroDescription, R: np.ndarray, qvel: np.ndarray, gravit
         tau, f = tau + t3, f + f3
     out = np.concatenate([R @ f, tau])
     if gravity is not None:
-        fb, tb = buoyancy_qfrc(h.displaced_mass, gravity, R, h.centre)
+        displaced, rho_engine = h.displaced_mass, h.density
+        if h.has_column:
+            g = float(np.linalg.norm(gravity))
+            z = np.asarray(origin, dtype=float)[2]
+            rho, p = water_column(h, -(z + R[2] @ h.centre), g)    # z_B = z + (R c)_z
+            displaced = rho * h.volume * (1.0 - h.compressibility * p)
+            if engine_volume and h.density_profile is not None:
+                rho_engine = water_column(h, -(z + R[2] @ engine_position), g)[0]
+        fb, tb = buoyancy_qfrc(displaced, gravity, R, h.centre)
         out += np.concatenate([fb, tb])
         if engine_volume:
-            fe, te = buoyancy_qfrc(h.density * engine_volume, gravity, R, engine_position)
+            fe, te = buoyancy_qfrc(rho_engine * engine_volume, gravity, R, engine_position)
             out += np.concatenate([fe, te])
     return out

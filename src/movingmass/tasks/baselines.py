@@ -6,7 +6,7 @@
 * ``random``: u uniform in the action bounds.
 
 The glider's ``sawtooth`` task has its own (:data:`GLIDER_POLICIES`): ``lqr``, Leonard & Graver's
-LQR regulators of the commanded glide (:class:`movingmass.glide_control.SawtoothPilot`'s two,
+LQR regulators of the commanded glide (:class:`movingmass.control.glide.SawtoothPilot`'s two,
 the one of the phase the task commands), and ``random`` (uniform in its four action bounds).
 
 Descent and recover use the paper's law exactly, u = -K r_mbar (- D r_mbar-dot), whose
@@ -127,12 +127,12 @@ class RandomPolicy:
 
 
 class SawtoothLQRPolicy:
-    """The sawtooth task's baseline: the LQR regulator (:class:`movingmass.glide_control.GlideLQR`)
+    """The sawtooth task's baseline: the LQR regulator (:class:`movingmass.control.glide.GlideLQR`)
     of the glide the task commands (observation ``command``: -1 dive, +1 climb), on the observed
     Gamma, Omega, v, r, r-dot and dV; the two regulators are a SawtoothPilot's."""
 
     def __init__(self, task):
-        from movingmass.glide_control import SawtoothPilot
+        from movingmass.control.glide import SawtoothPilot
         self.pilot = SawtoothPilot(task.params, task.dive, task.climb, task.depth_top, task.depth_bottom)
 
     def __call__(self, time_step) -> np.ndarray:
@@ -228,7 +228,7 @@ def _control_timestep(task: str) -> float:
 
 
 def main(argv=None) -> int:
-    from tqdm import tqdm
+    from movingmass._progress import bar
 
     from . import ALL_TASKS, GLIDER_TASKS
     parser = argparse.ArgumentParser(prog="python -m movingmass.tasks.baselines",
@@ -245,7 +245,9 @@ def main(argv=None) -> int:
     seeds = range(args.seeds)
     results = {}
     policies = {t: GLIDER_POLICIES if t in GLIDER_TASKS else POLICIES for t in args.tasks}
-    with tqdm(total=sum(map(len, policies.values())) * args.seeds, desc="episodes", file=sys.stderr) as bar:
+    # a bar on a terminal only (redirected into a log, it would be a line per redraw)
+    with bar("episodes", None, unit="episode", total=sum(map(len, policies.values())) * args.seeds,
+             leave=True) as meter_:
         for task in args.tasks:
             for policy in policies[task]:
                 returns, lengths = [], []
@@ -253,7 +255,7 @@ def main(argv=None) -> int:
                     r, n = evaluate(task, policy, [seed], args.time_limit, args.hydro)
                     returns.append(r[0])
                     lengths.append(n[0])
-                    bar.update()
+                    meter_.update()
                 r, n = np.array(returns), np.array(lengths)
                 # a reward per step is at most 1: no return exceeds the episode's step count
                 steps = _episode_steps(task, args.time_limit)

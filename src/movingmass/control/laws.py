@@ -1,4 +1,10 @@
-"""Controllers u_int(t, state) and the paper's Section 5 example: equilibrium (9), Theorem 5.1."""
+"""The vehicle's control laws u_int(t, state) [N] and the paper's Section 5 example: equilibrium (9),
+Theorem 5.1.
+
+These are the laws a scenario names (:mod:`movingmass.control.registry` builds them from a
+scenario's ``controller``); they need only the State and the parameters, so they sit below
+scenario.py (docs/architecture.md).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,8 @@ import numpy as np
 from movingmass.state import State
 from movingmass.params import VehicleParams
 
-__all__ = ["potential_shaping", "damped_potential_shaping", "hold_mass", "hold_mass_schedule", "volume_servo", "equilibrium", "Theorem51",
+__all__ = ["zero_control", "potential_shaping", "damped_potential_shaping", "hold_mass", "hold_mass_schedule",
+           "volume_servo", "PUMP_TIME_CONSTANT", "equilibrium", "Theorem51",
            "theorem51", "DOWN_QUATERNION", "actuator_force_limit"]
 
 # Hull orientation with the body 3-axis along gravity (Gamma = e3): a half turn about x.
@@ -33,12 +40,21 @@ def _gains(name, k) -> np.ndarray:
     return arr
 
 
+def zero_control(t, state: State) -> np.ndarray:
+    """u_int = 0 (the mass drifts freely inside the hull)."""
+    return np.zeros_like(state.mass_position)
+
+
 def _linear(control, u_ff, r_set, k, d):
     """Mark ``control`` as the law u = u_ff - K (r_mbar - r_set) - D r_mbar-dot, its gains
     (each (3,) or (N, 3)) in ``control.linear``: simulate_mujoco can then run it in MuJoCo's C
     (an affine actuator bias) instead of calling back into Python at every integrator stage."""
     control.linear = (u_ff, r_set, k, d)
     return control
+
+
+# The linear law with every gain 0 (which lets MuJoCo's simulate apply it without a callback).
+zero_control.linear = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
 
 
 def potential_shaping(K):
