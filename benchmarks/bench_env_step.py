@@ -21,14 +21,12 @@ Command (docs/benchmarks.md): PYTHONPATH=src .venv/bin/python benchmarks/bench_e
 from __future__ import annotations
 
 import argparse
-import datetime
-import os
-import random
 import sys
 import time
 
 import mujoco
 import numpy as np
+from _rounds import header, interleaved, medians, spread
 from mujoco import rollout
 
 from movingmass import envs
@@ -103,22 +101,16 @@ def main(argv=None) -> int:
         return spent
 
     variants = {"gym": gym_round, "dm": dm_round, "raw": raw_round}
-    rng = random.Random(args.seed)
-    times = {k: [] for k in variants}
-    for _ in range(args.repeat):
-        order = list(variants)
-        rng.shuffle(order)
-        for name in order:
-            times[name].append(variants[name]() / args.steps * 1e6)
+    times = interleaved({k: (lambda f=f: f() / args.steps * 1e6) for k, f in variants.items()},
+                        args.repeat, args.seed)
     pool.close()
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    print(f"# {datetime.date.today()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; "
-          f"{args.steps} control steps ({n_sub} physics steps each) per round, median of {args.repeat} "
-          f"interleaved rounds, CPU time")
+    med = medians(times)
+    print(header(f"{args.steps} control steps ({n_sub} physics steps each) per round, median of "
+                 f"{args.repeat} interleaved rounds, CPU time"))
     print("| variant | CPU [us/control step] (median) | min-max | / raw |")
     print("|---|---|---|---|")
     for name in variants:
-        print(f"| {name} | {med[name]:.1f} | {min(times[name]):.1f}-{max(times[name]):.1f} | "
+        print(f"| {name} | {med[name]:.1f} | {spread(times[name])} | "
               f"{med[name] / med['raw']:.2f}x |")
     return 0
 

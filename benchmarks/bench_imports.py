@@ -22,14 +22,12 @@ Command (docs/benchmarks.md): .venv/bin/python benchmarks/bench_imports.py
 from __future__ import annotations
 
 import argparse
-import datetime
 import os
-import random
 import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
+from _rounds import header, interleaved, medians, spread
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -70,7 +68,6 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error("--repeat must be positive")
-    rng = random.Random(args.seed)
     runs = {k: (cmd, None) for k, cmd in VARIANTS.items()}
     if args.compare:
         for name in list(TARGETS):
@@ -78,22 +75,17 @@ def main(argv=None) -> int:
             TARGETS[f"{name} ({args.compare})"] = TARGETS[name]
     for cmd, src in runs.values():   # warm the file cache and the bytecode caches once, untimed
         cpu_seconds(cmd, src)
-    times = {k: [] for k in runs}
-    for _ in range(args.repeat):
-        order = list(runs)
-        rng.shuffle(order)
-        for name in order:
-            times[name].append(cpu_seconds(*runs[name]))
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    print(f"# {datetime.date.today()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; "
-          f"median of {args.repeat} interleaved rounds, CPU time (user + system) of each process")
+    times = interleaved({k: (lambda r=r: cpu_seconds(*r)) for k, r in runs.items()}, args.repeat,
+                        args.seed)
+    med = medians(times)
+    print(header(f"median of {args.repeat} interleaved rounds, CPU time (user + system) of each process"))
     print("| variant | CPU [s] (median) | min-max | ratio | target |")
     print("|---|---|---|---|---|")
     for name in runs:
         base, target = TARGETS.get(name, (None, None))
         ratio = f"{med[name] / med[base]:.2f}x {base}" if base else "(base)"
         tgt = f"<= {target}x" if target else ""
-        print(f"| {name} | {med[name]:.3f} | {min(times[name]):.3f}-{max(times[name]):.3f} | {ratio} | {tgt} |")
+        print(f"| {name} | {med[name]:.3f} | {spread(times[name], '.3f')} | {ratio} | {tgt} |")
     return 0
 
 

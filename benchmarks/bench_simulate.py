@@ -26,14 +26,12 @@ Command (docs/benchmarks.md): PYTHONPATH=src .venv/bin/python benchmarks/bench_s
 from __future__ import annotations
 
 import argparse
-import datetime
-import os
-import random
 import sys
 import time
 
 import mujoco
 import numpy as np
+from _rounds import header, interleaved, medians, spread
 from mujoco import rollout
 
 import movingmass
@@ -108,23 +106,22 @@ def main(argv=None) -> int:
     assert np.abs(q_bare[:, lay.qpos_slide] - ref.mass_position).max() < 1e-12
     qpos_c = x_c[0, -1, 1 + lay.qpos_slide]   # FULLPHYSICS: time, then qpos
     assert np.abs(qpos_c - ref.mass_position[-1]).max() < 1e-12
-    rng = random.Random(args.seed)
-    times = {name: [] for name in variants}
-    for _ in range(args.repeat):
-        order = list(variants)
-        rng.shuffle(order)
-        for name in order:
+    def per_step(run):
+        def measure():
             t0 = time.process_time()
-            variants[name]()
-            times[name].append((time.process_time() - t0) / nstep * 1e6)
+            run()
+            return (time.process_time() - t0) / nstep * 1e6
+        return measure
+
+    times = interleaved({name: per_step(run) for name, run in variants.items()}, args.repeat, args.seed)
     pool.close()
-    med = {n: float(np.median(v)) for n, v in times.items()}
-    print(f"# {datetime.date.today()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; "
-          f"{nstep} RK4 steps of {sc.dt} s per round, median of {args.repeat} interleaved rounds, CPU time")
+    med = medians(times)
+    print(header(f"{nstep} RK4 steps of {sc.dt} s per round, median of {args.repeat} interleaved "
+                 f"rounds, CPU time"))
     print("| variant | CPU [us/step] (median) | min-max | / bare_py | / bare_c |")
     print("|---|---|---|---|---|")
     for name in variants:
-        print(f"| {name} | {med[name]:.1f} | {min(times[name]):.1f}-{max(times[name]):.1f} | "
+        print(f"| {name} | {med[name]:.1f} | {spread(times[name])} | "
               f"{med[name] / med['bare_py']:.2f}x | {med[name] / med['bare_c']:.2f}x |")
     return 0
 
