@@ -32,6 +32,8 @@ PLACEHOLDER = ("path/to/",)             # the usual "path/to/scenario.json" of a
 # A data file the user supplies, written as an upper-case metavariable, as the CLIs' usage lines
 # do (`movingmass sweep SPEC.json`, `calibrate ... -o FITTED.json`).
 METAVARIABLE = re.compile(r"(?:^|/)[A-Z][A-Z0-9_]*\.json$")
+# "any one of these" in an example: `pytest tests/test_x.py`, `python benchmarks/bench_x.py`.
+EXAMPLE = re.compile(r"(?:^|/)[a-z]+_x\.py$")
 
 # Names that are truly not ours, each with the reason. Keep this short: a name belongs here only
 # when it cannot be written as a repository path or a metavariable.
@@ -41,7 +43,6 @@ NOT_OURS = {
     "create_data_file.py": "a file of gliderflight's repository, cited as the source",
     "model.xml": "a user's file in mjplugin/README.md's examples of loading any MJCF",
     "vehicle.xml": "a user's file in mjplugin/README.md's C loading example",
-    "tests/test_x.py": "CONTRIBUTING.md's example of running one test file",
     "train.json": "written into a run folder by `movingmass train` (docs/tasks.md)",
     "comet_fitted.json": "written by the `movingmass calibrate -o` command of docs/realdata.md",
 }
@@ -116,6 +117,7 @@ def _missing() -> list[str]:
         for m in NAME.finditer(text):
             name = m.group(1)
             if (name.startswith(GENERATED + PLACEHOLDER) or name in NOT_OURS or METAVARIABLE.search(name)
+                    or EXAMPLE.search(name)
                     or _resolves(name, f, tracked, basenames, dirs)):
                 continue
             bad.append(f"{f}: {name}")
