@@ -89,18 +89,25 @@ def test_a_successful_run_still_shows_its_warnings(monkeypatch):
 # ----- item 8: no MUJOCO_LOG.TXT --------------------------------------------------------------
 @pytest.mark.slow   # two CLI runs in subprocesses, one spawning a sweep worker (~6 s alone)
 def test_mujoco_warnings_go_into_our_message_and_leave_no_log_file(tmp_path):
+    # A run that the scenario's step rule lets through (its fastest mode at rest is slow: the
+    # drag's rate 2 K_D0 V / m is 0 at V = 0) and that MuJoCo's RK4 then blows up within a step:
+    # a 10 kg heavy hull with K_D0 = 1e10 kg/m released at rest is past the step's limit once it
+    # moves at ~1e-5 m/s. (Gains of 1e8 N/m, which this test used first, are refused when read.)
+    diverging = {"vehicle": {"hull_mass": 72.45, "lift_drag": {"K_D0": 1e10}}, "t_final": 0.02,
+                 "initial": {"velocity": [0, 0, 0], "angular_velocity": [0, 0, 0],
+                             "mass_velocity": [0, 0, 0]}}
     scen = tmp_path / "s.json"
-    scen.write_text(json.dumps({"controller": {"K": [1e8, 1e8, 1e8]}, "t_final": 0.02}))
+    scen.write_text(json.dumps(diverging))
     rc, out, err = _cli("simulate", "--model", "mujoco", "--scenario", scen, "--out", tmp_path / "o.npz",
                         cwd=tmp_path)
     assert rc == 3
     # MuJoCo's own words, inside our one line (it printed a WARNING line of its own before)
-    _one_line(err, "simulation diverged", "mjWARN_BADCTRL", "Nan, Inf or huge value in CTRL")
+    _one_line(err, "simulation diverged", "mjWARN_BADQACC", "Nan, Inf or huge value in QACC")
     assert "WARNING" not in out
     # a sweep whose rows diverge exits 0 with the rows' status; its workers warned too
     spec = tmp_path / "sweep.json"
     spec.write_text(json.dumps({"kind": "mission", "options": {"model": "mujoco"},
-                                "set": {"t_final": 0.02, "controller": {"K": [1e8, 1e8, 1e8]}},
+                                "set": diverging,
                                 "grid": {"initial.mass_position[2]": [0.3, 0.31]}, "output": "t.csv"}))
     rc, out, err = _cli("sweep", spec, "--workers", "1", "--json", cwd=tmp_path)
     assert rc == 0, err
