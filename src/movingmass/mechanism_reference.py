@@ -108,35 +108,42 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
     return mech, params, system, (rs, rds), forces
 
 
+def _one_mass_state(system, s: mm.MassesState) -> State:
+    """The State of a MassesState: mass_position / mass_velocity the system's masses' centre of
+    mass and its velocity (MuJoCo's VehicleLayout.state on a mechanism; leading dims allowed)."""
+    w = np.array([x.mass for x in system.masses])
+    return State(s.position, s.quaternion, s.angular_velocity, s.velocity,
+                 np.einsum("i,...ij->...j", w, s.mass_positions) / w.sum(),
+                 np.einsum("i,...ij->...j", w, s.mass_velocities) / w.sum(), s.engine_volume)
+
+
 def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
     """(State (T, ...) at scenario.times, internal {"internal/<name>/position": (T, 3),
     ".../velocity": (T, 3)}) of the scenario (read by its mechanism) by the several-mass
     reference. The State's mass_position / mass_velocity are the moving bodies' centre of mass
     and its velocity, as MuJoCo's VehicleLayout gives them; fixed bodies' rows are constant.
 
-    Raises ValueError naming the field for what the reference cannot hold (module docstring), a
-    current or a pump; SimulationDiverged if the integration fails.
+    environment.current runs in the frame of the water and controller.pump_rate (or
+    engine_volume_schedule) drives the MJCF's buoyancy engine, as in the one-mass reference
+    (:func:`movingmass.reference.masses.trajectory`); the pump is handed the ground-frame State.
+
+    Raises ValueError naming the field for what the reference cannot hold (module docstring);
+    SimulationDiverged if the integration fails.
     """
-    if np.any(np.asarray(scenario.current) != 0):
-        raise ValueError("scenario.environment.current: the several-mass reference has no current yet "
-                         "(use --model mujoco)")
-    if scenario.controller.build_pump() is not None:
-        raise ValueError("scenario.controller.pump_rate: the several-mass reference has no pump yet "
-                         "(use --model mujoco)")
     mech, params, system, (rs, rds), forces = _build(model, scenario.masses, scenario.controller.setpoints)
     ini = scenario.initial
     t = scenario.times
-    y0 = mm.to_y(system, float(t[0]), mm.MassesState(ini.position, ini.quaternion, ini.angular_velocity,
-                                                     ini.velocity, rs, rds, float(ini.engine_volume)))
-    y = mm.integrate(system, y0, t, control=lambda t_, s: forces)
-    out = [mm.to_state(system, float(ti), yi) for ti, yi in zip(t, y)]
+    scenario_pump = scenario.controller.build_pump()
+    pump = None if scenario_pump is None else (lambda t_, s: scenario_pump(t_, _one_mass_state(system, s)))
+    out = mm.trajectory(system, mm.MassesState(ini.position, ini.quaternion, ini.angular_velocity,
+                                               ini.velocity, rs, rds, float(ini.engine_volume)),
+                        t, control=lambda t_, s: forces, pump=pump, current=scenario.current)
     r = np.array([s.mass_positions for s in out])        # (T, n, 3)
     rd = np.array([s.mass_velocities for s in out])
-    w = np.array([x.mass for x in system.masses])
-    states = State(np.array([s.position for s in out]), np.array([s.quaternion for s in out]),
-                   np.array([s.angular_velocity for s in out]), np.array([s.velocity for s in out]),
-                   np.einsum("i,tij->tj", w, r) / w.sum(), np.einsum("i,tij->tj", w, rd) / w.sum(),
-                   np.array([s.engine_volume for s in out]))
+    states = _one_mass_state(system, mm.MassesState(
+        np.array([s.position for s in out]), np.array([s.quaternion for s in out]),
+        np.array([s.angular_velocity for s in out]), np.array([s.velocity for s in out]), r, rd,
+        np.array([s.engine_volume for s in out])))
     internal = {}
     index = {x.name: i for i, x in enumerate(system.masses)}
     d = mujoco.MjData(model)

@@ -32,8 +32,16 @@ with M_hull the hull/fluid block of the paper's M_1 (J_b + Theta_11, m_b r_g^ + 
 
 The state y (14 + 6 n_free,) is (b, q, Pi, P, r_1, P_1, ..., r_k, P_k, dV) over the free masses
 in order: with one free mass it is :mod:`movingmass.reference.equations`' Case 2 state, entry for
-entry. Unbatched (one vehicle); the hull's terms (buoyancy engine off here: dV is held, damping,
-lift/drag) are those of :mod:`movingmass.reference.equations`, evaluated by the same functions.
+entry. Unbatched (one vehicle); the hull's terms (the buoyancy engine's volume dV at r_e, damping,
+lift/drag) are those of :mod:`movingmass.reference.equations`, evaluated by the same functions,
+and so is the engine's rate: dV-dot = :func:`movingmass.reference.equations.pump_rate` of a pump
+pump(t, MassesState) -> [m^3/s] (clipped to +-max_rate, stopped at the volume range's ends).
+
+A uniform current c (world frame, constant) is a change of frame, as in
+:mod:`movingmass.reference.water`: :func:`trajectory` integrates in the frame of the water,
+b' = b - c t, v' = v - R^T c (Omega, q, the masses' r_i, r_i-dot and dV unchanged: they are
+relative to the hull), where every fluid term sees the velocity relative to the water, and maps
+the states back; the control and the pump are handed the ground-frame state.
 """
 
 from __future__ import annotations
@@ -47,13 +55,13 @@ from scipy.integrate import solve_ivp
 from movingmass._linalg import cross, hat, matvec, normalize, quat_rate, quat_to_mat
 from movingmass.errors import SimulationDiverged
 from movingmass.params import DynamicsArrays
-from movingmass.reference.equations import _add_external, _extra_terms
+from movingmass.reference.equations import _add_external, _extra_terms, pump_rate
 from movingmass.reference.integrate import REFERENCE_ATOL, REFERENCE_RTOL
 from movingmass.state import gravity_direction
 
 __all__ = ["FreeMass", "PrescribedMass", "MassSystem", "MassesState", "Path", "Spin",
            "fixed_path", "state_size", "to_y", "to_state", "rhs", "energy", "casimirs", "zero_control",
-           "prescribed_loads", "actuator_power", "integrate"]
+           "prescribed_loads", "actuator_power", "integrate", "trajectory", "Pump"]
 
 Path = Callable[[float], tuple]   # t -> (r (3,), r-dot (3,), r-ddot (3,)) [m, m/s, m/s^2]
 Spin = Callable[[float], tuple]   # t -> (omega (3,), omega-dot (3,)) relative to the hull [rad/s]
@@ -102,6 +110,7 @@ class MassesState(NamedTuple):
 
 
 Control = Callable[[float, MassesState], np.ndarray]   # -> u (n_free, 3) [N], body axes
+Pump = Callable[[float, MassesState], float]            # -> commanded dV-dot [m^3/s]
 
 
 @dataclass(frozen=True)
@@ -253,18 +262,23 @@ def zero_control(t, s: MassesState) -> np.ndarray:
     return np.zeros((0, 3))
 
 
-def rhs(t: float, y: np.ndarray, system: MassSystem, control: Control | None = None) -> np.ndarray:
+def rhs(t: float, y: np.ndarray, system: MassSystem, control: Control | None = None,
+        pump: Pump | None = None) -> np.ndarray:
     """dy/dt (state_size,) of the equations in the module docstring. control(t, MassesState) ->
-    u (n_free, 3) [N] on the free masses (None: u = 0). dV-dot = 0 (the engine holds its volume)."""
+    u (n_free, 3) [N] on the free masses (None: u = 0); pump(t, MassesState) -> the commanded
+    dV-dot [m^3/s], limited by :func:`movingmass.reference.equations.pump_rate` (None: dV-dot = 0,
+    the engine holds its volume; a vehicle without an engine has max_rate 0, so dV-dot = 0)."""
     p = system.params
     k = len(system.free)
     b, q, pi, pp, r, pm, dv = _parts(np.asarray(y, dtype=float), k)
     paths = _paths(system, t)
     omega, v, _ = _solve_velocities(system, pi, pp, r, pm, paths)
+    state = None if ((control is None or k == 0) and pump is None) else to_state(system, t, y)
     if control is None or k == 0:
         u = np.zeros((k, 3))
     else:
-        u = np.asarray(control(t, to_state(system, t, y)), dtype=float).reshape(k, 3)
+        u = np.asarray(control(t, state), dtype=float).reshape(k, 3)
+    dvdot = 0.0 if pump is None else float(pump_rate(pump(t, state), dv, p))
     gam = gravity_direction(q)
     g = float(p.gravity)
     extra, net, t_ext, f_ext = _extra_terms(omega, v, p, dv)
@@ -276,7 +290,7 @@ def rhs(t: float, y: np.ndarray, system: MassSystem, control: Control | None = N
     dpi, dp = _add_external(dpi, dp, gam, net, t_ext, f_ext)
     rdot = pm / _free_masses(system) - v - cross(omega, r) if k else np.zeros((0, 3))
     dpm = cross(pm, omega) + _free_masses(system) * g * gam + u if k else np.zeros((0, 3))
-    return _pack(matvec(quat_to_mat(q), v), quat_rate(q, omega), dpi, dp, rdot, dpm, 0.0)
+    return _pack(matvec(quat_to_mat(q), v), quat_rate(q, omega), dpi, dp, rdot, dpm, dvdot)
 
 
 # ----- energy, Casimirs and the work of the prescribed motion ----------------------------------
@@ -371,18 +385,47 @@ def actuator_power(system: MassSystem, t: float, y: np.ndarray, control: Control
     return power
 
 
-def integrate(system: MassSystem, y0, t, control: Control | None = None,
+def integrate(system: MassSystem, y0, t, control: Control | None = None, pump: Pump | None = None,
               rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL) -> np.ndarray:
     """y at the sample times t (T,), shape (T, state_size), by DOP853 (the reference integrator's
-    method and tolerances, :mod:`movingmass.reference.integrate`). SimulationDiverged on failure."""
+    method and tolerances, :mod:`movingmass.reference.integrate`); control and pump as in
+    :func:`rhs`. SimulationDiverged on failure."""
     t = np.asarray(t, dtype=float)
     y0 = np.asarray(y0, dtype=float)
     if y0.shape != (state_size(system),):
         raise ValueError(f"y0 must have shape ({state_size(system)},), got {y0.shape}")
-    sol = solve_ivp(lambda s, y: rhs(s, y, system, control), (t[0], t[-1]), y0, method="DOP853",
+    sol = solve_ivp(lambda s, y: rhs(s, y, system, control, pump), (t[0], t[-1]), y0, method="DOP853",
                     t_eval=t, rtol=rtol, atol=atol)
     if not sol.success or not np.all(np.isfinite(sol.y)):
         raise SimulationDiverged(f"the multi-mass reference integration failed: {sol.message}")
     out = sol.y.T.copy()
     out[:, 3:7] = normalize(out[:, 3:7])
     return out
+
+
+def trajectory(system: MassSystem, initial: MassesState, t, control: Control | None = None,
+               pump: Pump | None = None, current=None) -> list:
+    """The ground-frame MassesState at each sample time t (T,) [s], from ``initial`` (ground
+    frame) at t[0], by :func:`integrate`.
+
+    current: c (3,) [m/s], a uniform world-frame current (None or zeros: still water). With one,
+    the run is integrated in the frame of the water (module docstring;
+    :func:`movingmass.reference.water.to_water_frame`, whose shift reads only the state's
+    position, quaternion and velocity) and mapped back; control and pump are written for the
+    ground frame and see ground-frame states (:func:`movingmass.reference.water.ground_frame_callable`).
+    Raises ValueError on a current that is not a finite (3,) vector; SimulationDiverged as
+    :func:`integrate`.
+    """
+    from movingmass.reference.water import from_water_frame, ground_frame_callable, to_water_frame
+
+    t = np.asarray(t, dtype=float)
+    c = np.zeros(3) if current is None else np.asarray(current, dtype=float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"current must be a finite world-frame vector of shape (3,), got {current!r}")
+    if not np.any(c):   # still water: the ground frame is the water's
+        y = integrate(system, to_y(system, float(t[0]), initial), t, control, pump)
+        return [to_state(system, float(ti), yi) for ti, yi in zip(t, y)]
+    wrap = lambda f: None if f is None else ground_frame_callable(f, c)   # noqa: E731
+    y0 = to_y(system, float(t[0]), to_water_frame(initial, float(t[0]), c))
+    y = integrate(system, y0, t, wrap(control), wrap(pump))
+    return [from_water_frame(to_state(system, float(ti), yi), float(ti), c) for ti, yi in zip(t, y)]
