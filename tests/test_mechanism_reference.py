@@ -1,6 +1,7 @@
 """``--model reference`` on a scenario read by its mechanism (movingmass.mechanism_reference;
 docs/model.md, "The reference of a mechanism scenario"): the several-mass reference of the MJCF
-against MuJoCo on the made-up tandem vehicle (tests/fixtures/tandem), and its refusals.
+against MuJoCo on the made-up tandem vehicle (tests/fixtures/tandem) and on free point masses
+(tests/fixtures/two_mass.xml, also in a current with a pumped engine), and its refusals.
 """
 
 from __future__ import annotations
@@ -111,3 +112,85 @@ def test_free_masses_under_constant_motor_forces_match_mujoco(tmp_path):
     for name in ("fore", "aft"):
         key = f"internal/{name}/position"
         assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+
+
+def _two_mass_pumped(tmp_path) -> Path:
+    """tests/fixtures/two_mass.xml with Fossen damping on the hull (so the current matters beyond
+    a drift) and a buoyancy engine off the centre of buoyancy (so its buoyancy also pitches the
+    hull): site "engine" at (0.02, 0, -0.1) m, actuator "pump" at +-1e-5 m^3/s within +-5e-4 m^3
+    (models/seawing's)."""
+    text = (Path(__file__).parent / "fixtures" / "two_mass.xml").read_text()
+    edits = (('<config key="centre" value="0.0 0.0 0.0"/>',
+              '<config key="centre" value="0.0 0.0 0.0"/>\n'
+              '        <config key="engine" value="pump"/>\n'
+              '        <config key="damping_linear" value="4 4 1 30 30 5"/>\n'
+              '        <config key="damping_quadratic" value="2 2 0.5 40 40 8"/>'),
+             ('<body name="fore" pos="0 0 0">',
+              '<site name="engine" pos="0.02 0 -0.1"/>\n      <body name="fore" pos="0 0 0">'),
+             ('<actuator>',
+              '<actuator>\n    <general name="pump" site="engine" dyntype="integrator" gaintype="fixed" '
+              'gainprm="0" biastype="none" ctrllimited="true" ctrlrange="-1e-05 1e-05" '
+              'actlimited="true" actrange="-0.0005 0.0005"/>'))
+    for old, new in edits:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    (tmp_path / "pumped.xml").write_text(text)
+    return tmp_path / "pumped.xml"
+
+
+def _pumped_scenario(tmp_path, current, pump_rate, name) -> Path:
+    """The free-mass scenario below on :func:`_two_mass_pumped`, 1 s, with ``current`` [m/s] and
+    controller.pump_rate ``pump_rate``, 0.5 s."""
+    data = {"name": name, "model": str(_two_mass_pumped(tmp_path)),
+            "initial": {"quaternion": [0.0, 0.9986295347545738, 0.05233595624294383, 0.0],
+                        "velocity": [0.3, 0.0, 0.05], "angular_velocity": [0.002, -0.001, 0.003],
+                        "engine_volume": 1e-4,
+                        "masses": {"fore": {"joints": [0.0, 0.0, 0.1], "joint_velocities": [0.0, 0.001, 0.0]},
+                                   "aft": {"joints": [0.0, 0.01, -0.1]}}},
+            "controller": {"setpoints": {"fore": [0.0, 0.0, -6 * 9.81], "aft": [0.0, 0.0, -4 * 9.81]},
+                           "pump_rate": pump_rate},
+            "environment": {"current": current},
+            "t_final": 0.5, "dt": 0.001}
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_free_masses_in_a_current_with_the_pump_match_mujoco(tmp_path):
+    # The free-mass vehicle above with damping and an engine, in a current (0.2, -0.1, 0.05) m/s
+    # (a vertical part too) while the pump runs a triangle up to 1e-5 m^3/s and back in 0.5 s, started
+    # 1e-4 m^3 into its range: `simulate --model reference` against `--model mujoco`, the same
+    # equations (point masses in both), RK4 at 1 ms against DOP853 at 1e-12 in the water's
+    # frame. Bounds as above, 1e-10 m; the engine volume 1e-11 m^3 (DOP853's atol 1e-12, times
+    # 10; RK4 integrates the piecewise-linear rate exactly). Measured (0.5 s): hull 1.7e-12 m,
+    # its velocity 1.3e-11 m/s, the masses 1.7e-12 m, dV 3.4e-13 m^3. Not vacuous: without the
+    # current, or without the pump, the reference's run is 8.4e-3 m, or 1.4e-5 m, away.
+    current, rate = [0.2, -0.1, 0.05], [[0.0, 0.0], [0.25, 1e-5], [0.5, 0.0]]
+    sc = load_scenario(_pumped_scenario(tmp_path, current, rate, "both"))
+    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
+    for key in ("position", "mass_position", "velocity"):
+        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
+    for name in ("fore", "aft"):
+        key = f"internal/{name}/position"
+        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    assert np.abs(a.states.engine_volume - b.states.engine_volume).max() < 1e-11
+    assert b.states.engine_volume[-1] - b.states.engine_volume[0] == pytest.approx(2.5e-6, rel=1e-9)
+    for other, gap in (({"current": [0.0, 0.0, 0.0], "pump_rate": rate}, 1e-3),   # measured 8.4e-3 m
+                       ({"current": current, "pump_rate": []}, 5e-6)):            # measured 1.4e-5 m
+        run = simulate(load_scenario(_pumped_scenario(tmp_path, name="other", **other)), "reference")
+        assert np.abs(run.states.position - b.states.position).max() > gap, other
+
+
+def test_a_pump_on_a_mechanism_without_an_engine_is_refused(tmp_path, capsys):
+    # two_mass.xml has no engine: the scenario's pump_rate is refused in one line (exit 2), not
+    # silently ignored by either model.
+    data = json.loads(_pumped_scenario(tmp_path, [0.0, 0.0, 0.0], [[0.0, 1e-6]], "x").read_text())
+    data["model"] = str(Path(__file__).parent / "fixtures" / "two_mass.xml")
+    data["initial"]["engine_volume"] = 0.0
+    path = tmp_path / "noengine.json"
+    path.write_text(json.dumps(data))
+    out = tmp_path / "t.npz"
+    rc = main(["simulate", "--scenario", str(path), "--model", "reference", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "pump_rate" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()

@@ -8,6 +8,10 @@
   inertia s_i), plus a 2 kg fixed ballast (a constant path in the reference). The reference moves
   it along the prescribed path x(t), theta(t); MuJoCo drives its two position servos along the
   same path as a computed-torque servo (below).
+* The Seawing (models/seawing, its battery's inertia made isotropic) in a uniform current and with
+  its pump running, the battery slid and rolled by the same servo; and, MuJoCo alone on the
+  shipped Seawing, the current as a change of frame (the run in a current c is the still-water run
+  started with the same velocity relative to the water, shifted by c t), to round-off.
 
 The servo: at every integrator stage (mjcb_control, after the velocity stage, where d.M already
 holds the plugin's added inertia and d.qfrc_passive its forces) the joint accelerations

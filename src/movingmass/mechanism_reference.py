@@ -10,7 +10,10 @@ are the reference's, with no MuJoCo. What the reference can hold:
   servo sags from it by load / kp), which must also be where ``initial.masses`` starts it, at rest;
 - a body on three slides with motors at constant forces: a free point mass pushed by them;
 - fixed bodies (merged into the hull) and control surfaces, a hinged one at its servo's set-point
-  if that is 0 (where MuJoCo starts it: ``initial.masses`` names no surface).
+  if that is 0 (where MuJoCo starts it: ``initial.masses`` names no surface);
+- the MJCF's buoyancy engine pumped by ``controller.pump_rate`` (or ``engine_volume_schedule``),
+  and ``environment.current`` (the run integrated in the frame of the water), as the one-mass
+  reference does (:func:`movingmass.reference.masses.trajectory`).
 
 A prescribed body's own rotational inertia is the reference's isotropic one (reference_system
 refuses another); it does not turn relative to the hull (constant set-points). Anything else is
