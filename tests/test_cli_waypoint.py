@@ -37,3 +37,22 @@ def test_bad_options_exit_2_with_one_line_before_the_flight(args, message, capsy
     rc = main(["render-waypoint", "--seconds", "1", *args])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and message in err and "\n" not in err, err
+
+
+@pytest.mark.parametrize("vehicle", ["rogue", "slocum"])
+def test_the_vehicle_flies_its_own_route_for_its_own_episode(vehicle, monkeypatch, capsys):
+    """Without --seconds, --vehicle flies that vehicle's route (tasks.glider.WAYPOINT_ROUTES: its
+    legs and episode), the episode handed to the task that the pilot flies."""
+    from movingmass.tasks import baselines, glider
+    flown = {}
+
+    def record(env, policy, progress=None):
+        flown["env"] = env
+        raise KeyboardInterrupt   # stop before the flight: the route is what is tested
+    monkeypatch.setattr(baselines, "make_policy", lambda name, env: None)
+    monkeypatch.setattr(baselines, "record_episode", record)
+    main(["render-waypoint", "--vehicle", vehicle, "--no-video"])
+    leg, limit = glider.WAYPOINT_ROUTES[vehicle]
+    env = flown["env"]
+    assert env.task.waypoints.tolist() == [list(p) for p in glider.route_waypoints(leg)]
+    assert env._step_limit == pytest.approx(limit / glider.CONTROL_TIMESTEP)

@@ -46,6 +46,37 @@ def test_the_slocum_variant_steers_with_its_rudder():
     assert tasks.load("waypoint", task_kwargs={"time_limit": SHORT}).task.rudder_limit is None   # ROGUE rolls
 
 
+@pytest.mark.parametrize("vehicle", tuple(glider.VEHICLES))
+def test_each_vehicle_flies_its_own_route_unless_told_otherwise(vehicle):
+    """The factory's route is the vehicle's (tasks.glider.WAYPOINT_ROUTES): the same shape, L north,
+    L west, home, the same current and arrival radius, its own leg L and episode; ROGUE's is the
+    30 m legs in 1000 s that docs/tasks.md's ROGUE numbers were flown on; the target's bound
+    follows the route (+-2 (L + TRACK_WINDOW), L the largest |coordinate|); an explicit
+    waypoints= and time_limit= win; gymnasium's Waypoint-v0 passes vehicle= through, and its
+    episode is truncated at the vehicle's limit (dm_control's; no gymnasium TimeLimit)."""
+    import gymnasium
+
+    import movingmass.envs  # noqa: F401  (registers the ids)
+    leg, limit = glider.WAYPOINT_ROUTES[vehicle]
+    if vehicle == "rogue":
+        assert (leg, limit) == (30.0, 1000.0)
+    route = [[leg, 0.0], [leg, leg], [0.0, 0.0]]
+    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": vehicle})
+    task = env.task
+    assert task.waypoints.tolist() == route and env._step_limit == pytest.approx(limit / glider.CONTROL_TIMESTEP)
+    assert task.current[:2].tolist() == [0.0, -0.05] and task.arrival_radius == 3.0
+    low, high = task.observation_bounds()["target"]
+    assert high.tolist() == [2 * (leg + glider.TRACK_WINDOW)] * 2 and low.tolist() == (-high).tolist()
+    own = tasks.load("glider/waypoint", task_kwargs={"vehicle": vehicle, "waypoints": [[10.0, 5.0]], "time_limit": 5.0})
+    assert own.task.waypoints.tolist() == [[10.0, 5.0]] and own._step_limit == pytest.approx(100)
+    assert own.task.observation_bounds()["target"][1].tolist() == [2 * (10.0 + glider.TRACK_WINDOW)] * 2
+    gym = gymnasium.make("movingmass/Waypoint-v0", vehicle=vehicle)
+    dm = gym.unwrapped.dm_env
+    assert gym.spec.max_episode_steps is None and dm._step_limit == pytest.approx(limit / glider.CONTROL_TIMESTEP)
+    assert dm.task.waypoints.tolist() == route and gym.observation_space.high[19:21].tolist() == high.tolist()
+    gym.close()
+
+
 def _env(**kwargs):
     env = tasks.load("waypoint", task_kwargs={"random": 0, **kwargs})
     env.reset()
@@ -210,7 +241,7 @@ def sawtooth_of_route(seconds: float = 600.0) -> dict:
 def test_roll_and_rudder_pilots_fly_the_sawtooth_onto_the_band():
     """Both vehicles' pilots (600 s): after the first turns ROGUE within 1 cm of the band, the
     Slocum within 15 cm (its battery pitch servo pitches over within the battery's +-2.16 cm of
-    travel, models/slocum: 10.3 / 6.8 cm measured, docs/glider.md; the LQR's 5.6 / 2.8 cm drove
+    travel, models/slocum: 10.3 / 5.7 cm measured, docs/glider.md; the LQR's 5.6 / 2.8 cm drove
     the battery past that travel), the Slocum never slower than 0.15 m/s; each reaches the first
     waypoint."""
     m = sawtooth_of_route(600.0)
@@ -261,18 +292,34 @@ def test_pursuit_course_reaches_points_inside_the_turning_circle():
 
 
 @pytest.mark.slow
-def test_the_slocum_pursuit_reaches_every_waypoint_of_a_route_twice_the_size():
-    """The Slocum (rudder, turning circle ~27 m at the heading loop's r_max) on the default route
-    scaled by 2, legs of 60 m (docs/tasks.md, "Roll against rudder"): the pursuit pilot, accounting
-    for its turning circles, reaches all three waypoints within 2500 s, staying within 30 m of
-    every leg (the turns' overshoot, ~1 R) and in the band's 1 m margin."""
-    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "slocum", "random": 0, "time_limit": 2500.0,
-                                                     "waypoints": [[60.0, 0.0], [60.0, 60.0], [0.0, 0.0]]})
-    t, states, _, _, obs = baselines.record_episode(env, baselines.make_policy("pilot", env))
+def test_the_slocum_flies_its_own_route():
+    """The Slocum (rudder) on its default route (tasks.glider.WAYPOINT_ROUTES, docs/tasks.md "Roll
+    against rudder"), seed 0: legs of about three of its turn radii R = U / r_max (U = V cos xi of
+    its glide, r_max its heading loop's hardest turn: 0.27 / 0.0080 = 34 m); the pursuit pilot
+    reaches all three waypoints within the episode (3000 s; flown in 1954 s), so never 50 m off a
+    leg (that ends the episode). The first leg has no corner: the crabbed pursuit holds it within
+    the 3 m arrival radius (1.5 m measured: the crab's residue, U being an average). After the
+    90 deg corner at (L, 0) the turn can carry it at most R off the second leg (an arc of radius
+    R from the corner, tangent to the first leg, is R from the second's line when it has turned
+    90 deg; the pursuit turns back sooner: 14.8 m measured). The depth stays within the reward's
+    band, 1 m beyond the switching depths 2 and 5 m (1.58-5.50 m measured: the first dive's and
+    climb's misses, before the learned lead)."""
+    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "slocum", "random": 0})
+    policy = baselines.make_policy("pilot", env)
+    leg = glider.WAYPOINT_ROUTES["slocum"][0]
+    g = env.task.dive
+    radius = g.speed * np.cos(g.glide_angle) / policy.pilot.max_rate
+    assert 2.5 <= leg / radius <= 3.5, radius                 # the rule: about three turn radii
+    t, states, _, _, obs = baselines.record_episode(env, policy)
     ct = np.array([o["cross_track"][0] for o in obs])
     depth = -states.position[:, 2]
-    assert env.task.done and len(env.task.arrival_times) == 3
-    assert np.abs(ct).max() < 30.0 and 1.0 <= depth.min() and depth.max() <= 6.0
+    task = env.task
+    assert task.done and len(task.arrival_times) == 3
+    first = t <= task.arrival_times[0]
+    second = (t > task.arrival_times[0]) & (t <= task.arrival_times[1])
+    assert np.abs(ct[first]).max() < task.arrival_radius
+    assert np.abs(ct[second]).max() < radius
+    assert 1.0 <= depth.min() and depth.max() <= 6.0
 
 
 def test_battery_pitch_servo_holds_the_glide_and_stays_in_its_travel():

@@ -1,5 +1,6 @@
-"""``movingmass render-waypoint``: ROGUE flying the glider/waypoint route through a current with a
-baseline pilot, its numbers, and a video of the track seen from above.
+"""``movingmass render-waypoint``: a glider (ROGUE, or the Slocum) flying its glider/waypoint route
+(tasks.glider.WAYPOINT_ROUTES: legs scaled to its turn) through a current with a baseline pilot,
+its numbers, and a video of the track seen from above.
 
 The dm_control task ``glider/waypoint`` (movingmass.tasks.glider) runs in MuJoCo with the baseline
 of movingmass.tasks.baselines: pump-first inflections, a heading autopilot (ROGUE rolls, the
@@ -35,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("--vehicle", choices=VEHICLES, default="rogue",
                    help="rogue (turns by rolling, the default) or slocum (turns with its rudder)")
     p.add_argument("--no-crab", action="store_true", help="steer the line-of-sight course without the crab into the current")
-    p.add_argument("--seconds", type=float, default=1000.0, help="episode limit [s] (default 1000)")
+    p.add_argument("--seconds", type=float, help="episode limit [s] (default: the vehicle's route's "
+                                                  "episode, tasks.glider.WAYPOINT_ROUTES)")
     p.add_argument("--speedup", type=float, default=40.0, help="time-lapse factor of the video (default 40)")
     p.add_argument("--seed", type=int, default=0, help="the task's seed (its perturbed start; default 0)")
     p.add_argument("--size", default="640x480", help="frame size WxH in pixels (default 640x480)")
@@ -47,8 +49,10 @@ def register(sub) -> None:
 
 
 def _check(args):
-    from movingmass.tasks.glider import CONTROL_TIMESTEP
+    from movingmass.tasks.glider import CONTROL_TIMESTEP, WAYPOINT_ROUTES
     from movingmass.viz.render import RenderSettings, parse_size
+    if args.seconds is None:   # the vehicle's route's episode (its legs scaled to its turn)
+        args.seconds = WAYPOINT_ROUTES[args.vehicle][1]
     check_flight(args)
     if not args.no_video and args.out.suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"--out must end in .mp4 or .gif, got {str(args.out)!r}")

@@ -47,7 +47,7 @@ from .vehicle import Physics as VehiclePhysics
 __all__ = ["SUITE", "GliderPhysics", "Sawtooth", "sawtooth", "rogue", "mission_glides",
            "OBSERVATION_BOUNDS", "CONTROL_TIMESTEP", "PHYSICS_TIMESTEP", "DEFAULT_MISSION",
            "Waypoint", "waypoint", "WAYPOINT_MISSION", "WAYPOINT_OBSERVATION_BOUNDS", "TRACK_WINDOW",
-           "MAX_CURRENT", "slocum", "seawing", "VEHICLES"]
+           "MAX_CURRENT", "slocum", "seawing", "VEHICLES", "WAYPOINT_ROUTES", "route_waypoints"]
 
 SUITE = containers.TaggedTasks()
 
@@ -368,12 +368,31 @@ def _environment(task_class, default_limit, time_limit, random, params, hydro, e
 
 # ----- glider/waypoint ---------------------------------------------------------------------------
 # The route: from the start at the origin (at depth_top) to three waypoints, world (x, y) [m]
-# (MuJoCo's z-up world: x north, y west), a 30 m leg north, a 30 m leg west and the 42 m leg home;
-# the current 0.05 m/s toward -y (east: across the first leg, along the second). Each leg takes
-# ~3-4 min at the mission glide's 0.173 m/s over the water; an episode of 1000 s leaves room.
-WAYPOINT_MISSION = {"waypoints": ((30.0, 0.0), (30.0, 30.0), (0.0, 0.0)), "current": (0.0, -0.05),
-                    "arrival_radius": 3.0}
-_WAYPOINT_TIME_LIMIT = 1000.0
+# (MuJoCo's z-up world: x north, y west), a leg north, a leg west of the same length and the leg
+# home; the current 0.05 m/s toward -y (east: across the first leg, along the second); a waypoint
+# is reached within 3 m. The route's size is the vehicle's (WAYPOINT_ROUTES).
+WAYPOINT_MISSION = {"current": (0.0, -0.05), "arrival_radius": 3.0}
+
+
+def route_waypoints(leg: float) -> tuple:
+    """The route's waypoints ((x, y), ...) [m] for legs of ``leg`` [m]: north, west, home."""
+    leg = float(leg)
+    return ((leg, 0.0), (leg, leg), (0.0, 0.0))
+
+
+# Each vehicle's default route (one source of truth; docs/tasks.md, "Domain glider, task
+# waypoint"): vehicle -> (leg [m], episode time limit [s]). A real glider's legs are km long
+# against its tens of metres of turn radius; here the legs are about three of the vehicle's turn
+# radii R = U / r_max (its heading loop's hardest turn), so that every corner is flown as the
+# same mission whatever the vehicle: ROGUE's R 8.7 m (roll, 0.02 rad/s at 0.173 m/s), 30 m legs
+# in 1000 s (the route takes ~950 s); the Slocum's R 34 m (rudder, 0.0080 rad/s at 0.27 m/s),
+# 100 m legs; the Seawing's R 49 m (battery roll, 0.005 rad/s at 0.246 m/s), 150 m legs
+# (provisional: its climb turns slower than its dive). A task's explicit waypoints= and the
+# factory's time_limit= win.
+WAYPOINT_ROUTES = {"rogue": (30.0, 1000.0),
+                   "slocum": (100.0, 3000.0),
+                   "seawing": (150.0, 3600.0)}
+WAYPOINT_MISSION["waypoints"] = route_waypoints(WAYPOINT_ROUTES["rogue"][0])   # Waypoint's default: ROGUE's
 # How far the glider may stray from its leg [m] before the episode ends (the observation bound).
 TRACK_WINDOW = 50.0
 # A current faster than this [m/s] is refused: the glider (0.17 m/s over the water) could not
@@ -393,7 +412,8 @@ WAYPOINT_OBSERVATION_BOUNDS = collections.OrderedDict(
 class Waypoint(Sawtooth):
     """Sawtooth flight along a route of waypoints through a uniform current (docs/tasks.md).
 
-    waypoints ((x, y), ...) [m], world frame, at least one; current (2,) or (3,) [m/s], world
+    waypoints ((x, y), ...) [m], world frame, at least one (default ROGUE's route; the factory
+    :func:`waypoint` gives each vehicle its own, :data:`WAYPOINT_ROUTES`); current (2,) or (3,) [m/s], world
     (horizontal: a vertical part is refused; MuJoCo's opt.wind, as a scenario's
     environment.current); arrival_radius [m]: a waypoint is reached within this horizontal
     distance, and the next becomes the target; the other arguments as :class:`Sawtooth` (the
@@ -633,7 +653,9 @@ def waypoint(time_limit=None, random=None, params=None, hydro=None, environment_
     vehicle: "rogue" (default: turns by rolling, its lateral mass slide), "slocum" (turns by
     its rudder, a fifth action) or "seawing" (turns by rotating its eccentric battery; the action
     is its mechanism's actuators and the pump: :meth:`Waypoint.drives`); params overrides the vehicle's parameters, the task's glides
-    default to the vehicle's mission (:data:`VEHICLES`)."""
+    default to the vehicle's mission (:data:`VEHICLES`), its waypoints and the episode's
+    time_limit [s] to the vehicle's route (:data:`WAYPOINT_ROUTES`: legs of about three turn
+    radii); an explicit ``waypoints=`` or ``time_limit=`` wins."""
     task_kwargs = dict(task_kwargs)
     name = task_kwargs.pop("vehicle", "rogue")
     if name not in VEHICLES:
@@ -647,5 +669,7 @@ def waypoint(time_limit=None, random=None, params=None, hydro=None, environment_
         task_kwargs.setdefault("rudder_limit", float(probe.actuator("rudder").ctrlrange[1])
                                if "rudder" in [probe.actuator(i).name for i in range(probe.nu)] else None)
     task_kwargs["model_name"] = model
-    return _environment(Waypoint, _WAYPOINT_TIME_LIMIT, time_limit, random, params or make_params(), hydro,
+    leg, limit = WAYPOINT_ROUTES[name]
+    task_kwargs.setdefault("waypoints", route_waypoints(leg))
+    return _environment(Waypoint, limit, time_limit, random, params or make_params(), hydro,
                         environment_kwargs, task_kwargs, model=model)
