@@ -12,7 +12,7 @@ import numpy as np
 
 from movingmass._linalg import matvec, quat_to_mat
 
-__all__ = ["State", "K_DOWN", "gravity_direction", "tilt_deg", "stack_states"]
+__all__ = ["State", "K_DOWN", "gravity_direction", "pitch_from_gravity", "tilt_deg", "stack_states"]
 
 K_DOWN = np.array([0.0, 0.0, -1.0])  # the paper's k, the direction of gravity, in MuJoCo's world
 
@@ -49,6 +49,19 @@ def gravity_direction(q: np.ndarray) -> np.ndarray:
     """Gamma = R^T k (..., 3): the direction of gravity in body axes, for quaternions (..., 4)."""
     q = np.asarray(q, dtype=float)
     return matvec(np.swapaxes(quat_to_mat(q), -1, -2), np.broadcast_to(K_DOWN, q.shape[:-1] + (3,)))
+
+
+def pitch_from_gravity(gamma: np.ndarray) -> np.ndarray:
+    """Pitch theta = asin(-Gamma_1) [rad], nose up positive (a dive has theta < 0), shape (...,),
+    from the direction of gravity in body axes Gamma (..., 3) (``gravity_direction``): the
+    elevation of the body 1-axis above the horizontal, in [-pi/2, pi/2].
+
+    -Gamma_1 is clipped to [-1, 1]: a unit Gamma from a rotation matrix may carry |Gamma_1| = 1 +
+    a few eps at +-90 deg, where arcsin would give NaN. A (3,) Gamma gives a 0-d array (callers
+    wanting a Python float write float(...)).
+    """
+    gamma = np.asarray(gamma)
+    return np.arcsin(np.clip(-gamma[..., 0], -1.0, 1.0))
 
 
 def tilt_deg(quaternion: np.ndarray) -> np.ndarray:

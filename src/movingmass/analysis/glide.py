@@ -45,6 +45,7 @@ from movingmass._linalg import quat_mul
 from movingmass.battery import EccentricBattery
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import State, case2_rhs, state_to_case2
+from movingmass.state import pitch_from_gravity
 
 __all__ = [
     "EccentricBattery",
@@ -902,7 +903,7 @@ def _spiral(params: VehicleParams, x, r_p, dv, depth) -> SteadySpiral:
     g0 = _gamma(x[4], x[5])
     base, rho_e = buoyancy_at(params, depth, g0)   # at the spiral's attitude (the engine's depth)
     m0 = base - rho_e * dv
-    theta, phi = float(-np.arcsin(np.clip(g0[0], -1.0, 1.0))), float(np.arctan2(g0[1], g0[2]))
+    theta, phi = float(pitch_from_gravity(g0)), float(np.arctan2(g0[1], g0[2]))
     gam = _gamma(theta, phi)
     speed = float(np.linalg.norm(v))
     down = float(gam @ v)                        # the velocity's component along gravity

@@ -33,7 +33,7 @@ from movingmass._progress import bar, meter
 from movingmass.analysis.glide import JACOBIAN_SLICE, SteadyGlide, glide_jacobian, steady_glide
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import case2_to_state, state_to_case2
-from movingmass.state import State, gravity_direction
+from movingmass.state import State, gravity_direction, pitch_from_gravity
 
 __all__ = ["GlideStability", "MujocoLinearization", "glide_stability", "mujoco_linearization",
            "glide_control", "simulate_glide", "mode_start", "fit_modes", "fit_mode", "match_eigenvalues",
@@ -323,7 +323,7 @@ def glide_deviation(glide: SteadyGlide, states: State) -> dict:
     gam = gravity_direction(np.asarray(states.quaternion))
     gam0 = np.array([-np.sin(glide.pitch), 0.0, np.cos(glide.pitch)])
     return {"speed": speed - glide.speed, "alpha": np.arctan2(v[..., 2], v[..., 0]) - glide.alpha,
-            "pitch": np.arcsin(np.clip(-gam[..., 0], -1, 1)) - glide.pitch,
+            "pitch": pitch_from_gravity(gam) - glide.pitch,
             "sideslip": np.arcsin(np.clip(v[..., 1] / speed, -1, 1)), "omega": np.asarray(states.angular_velocity),
             "gamma": gam - gam0}
 

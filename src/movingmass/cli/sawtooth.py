@@ -129,7 +129,7 @@ def run(args) -> int:
 
 def _video(args, settings, env, task, t, states, phase):
     from movingmass.mujoco.model import build_model
-    from movingmass.state import gravity_direction
+    from movingmass.state import gravity_direction, pitch_from_gravity
     from movingmass.viz.render import posed_frames, write_video
 
     # frame k shows the mission at k * speedup / fps seconds (the nearest recorded control step)
@@ -137,7 +137,7 @@ def _video(args, settings, env, task, t, states, phase):
     idx = np.minimum(np.rint(np.arange(n) * args.speedup / settings.fps / (t[1] - t[0])).astype(int), t.size - 1)
     frames_states = states.at(idx)
     params = task.params
-    pitch = np.degrees(np.arcsin(np.clip(-gravity_direction(frames_states.quaternion)[:, 0], -1, 1)))
+    pitch = np.degrees(pitch_from_gravity(gravity_direction(frames_states.quaternion)))
     m0 = params.net_buoyancy - params.fluid_density * np.asarray(frames_states.engine_volume)
 
     def lines(k, _t, s):

@@ -32,6 +32,7 @@ from movingmass.analysis.glide import SteadyGlide
 from movingmass.control.laws import actuator_force_limit
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import pump_rate
+from movingmass.state import pitch_from_gravity
 
 __all__ = ["BatteryPitchServo", "EccentricBatteryServo"]
 
@@ -50,8 +51,8 @@ def _check_gains(gains: dict) -> None:
 
 
 def _pitch(gravity: np.ndarray) -> float:
-    """theta = asin(-Gamma_1) [rad] from the body-frame gravity direction."""
-    return float(np.arcsin(np.clip(-gravity[0], -1.0, 1.0)))
+    """theta = asin(-Gamma_1) [rad] from the body-frame gravity direction, a float."""
+    return float(pitch_from_gravity(gravity))
 
 
 def _pump(servo, glide: SteadyGlide, engine_volume, pump: float | None) -> float:

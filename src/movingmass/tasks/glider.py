@@ -39,7 +39,7 @@ from movingmass._paths import data_dir
 from movingmass.analysis.glide import SteadyGlide, glide_quaternion, steady_glide
 from movingmass.control.laws import actuator_force_limit
 from movingmass.params import VehicleParams
-from movingmass.state import State
+from movingmass.state import State, pitch_from_gravity
 
 from . import vehicle
 from .vehicle import Physics as VehiclePhysics
@@ -137,7 +137,7 @@ class GliderPhysics(VehiclePhysics):
 
     def pitch(self) -> float:
         """Pitch theta [rad], nose up positive: asin(-Gamma_1)."""
-        return float(np.arcsin(np.clip(-self.gravity_direction()[0], -1.0, 1.0)))
+        return float(pitch_from_gravity(self.gravity_direction()))
 
     def roll(self) -> float:
         """Roll [rad], starboard down positive: atan2(Gamma_2, Gamma_3)."""

@@ -64,8 +64,8 @@ def plot_sawtooth(t: np.ndarray, states: State, path, depth_band=None, stroke=No
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from movingmass.state import gravity_direction
-    pitch = np.degrees(np.arcsin(np.clip(-gravity_direction(states.quaternion)[:, 0], -1, 1)))
+    from movingmass.state import gravity_direction, pitch_from_gravity
+    pitch = np.degrees(pitch_from_gravity(gravity_direction(states.quaternion)))
     fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
     ax[0].plot(t, -states.position[:, 2])
     ax[0].invert_yaxis()

@@ -132,9 +132,8 @@ def replay_scenario(fitted: dict, data, pitch, b0: float, first: int, last: int,
 
 def _pitch_of(quaternion: np.ndarray) -> np.ndarray:
     """Pitch [rad] (nose up +) of body-to-world quaternions (n, 4): e1's elevation."""
-    from movingmass._linalg import quat_to_mat
-    e1 = quat_to_mat(np.asarray(quaternion))[:, :, 0]
-    return np.arcsin(np.clip(e1[:, 2], -1.0, 1.0))
+    from movingmass.state import gravity_direction, pitch_from_gravity
+    return pitch_from_gravity(gravity_direction(quaternion))
 
 
 def _rms(x) -> float:
