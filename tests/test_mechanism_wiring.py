@@ -73,6 +73,30 @@ def test_check_model_names_the_mismatched_summary_field():
         check_model(m, params, hydro="callback")
 
 
+def test_check_model_holds_any_mechanism_to_its_engine_and_water_column():
+    # One check for every vehicle read by its mechanism (the Seawing's single battery and this
+    # fixture's battery + ballast alike): besides the summary's masses, every number of the
+    # hull's hydrodynamics, the engine and the water column included. A model carrying a column
+    # is summarised with it, and a column or an engine the model lacks is named.
+    m = _model()
+    params = vehicle_params(m)
+    assert params.buoyancy_engine is None and params.density_profile is None
+    column = [[0.0, 1024.0], [100.0, 1026.0]]
+    with pytest.raises(ValueError, match="density_profile is absent, VehicleParams give one"):
+        check_model(m, params.with_(density_profile=column), hydro="plugin")
+    with pytest.raises(ValueError, match="compressibility"):
+        check_model(m, params.with_(compressibility=1e-9), hydro="plugin")
+    engine = {"position": [0.0, 0.0, 0.0], "volume_range": [-1e-4, 1e-4], "max_rate": 1e-6}
+    with pytest.raises(ValueError, match="VehicleParams have a buoyancy engine"):
+        check_model(m, params.with_(buoyancy_engine=engine), hydro="plugin")
+    patched = build_model(params.with_(density_profile=column), "plugin", model=BATTERY)
+    summary = vehicle_params(patched)
+    np.testing.assert_array_equal(summary.density_profile, column)
+    check_model(patched, summary, hydro="plugin")
+    with pytest.raises(ValueError, match="density_profile is given, VehicleParams give none"):
+        check_model(patched, params, hydro="plugin")
+
+
 def test_setpoint_table_merges_schedules_exactly_and_refuses_names():
     mech = read_mechanism(_model())
     ids, times, values = mech.setpoint_table({"pitch_servo": [[0.0, 0.0], [1.0, 0.1], [3.0, -0.1]],

@@ -569,7 +569,7 @@ def parse_scenario(data: dict, base: Path | None = None) -> Scenario:
     check_object(data, defaults, "scenario")
     model = _model_name(data.get("model", defaults["model"]), base)
     # A scenario that gives a vehicle flies its one-mass model (models/seawing's spiral scenario:
-    # the battery as a point mass, check_model's _check_battery); one that leaves it out on a
+    # the battery as a point mass, checked against the MJCF's summary); one that leaves it out on a
     # model without the fixed names flies the MJCF's mechanism.
     mechanism = None if isinstance(data, dict) and "vehicle" in data else _mechanism_model(model)
     if mechanism is not None:   # no mass laws: the mechanism's actuators are set by name

@@ -456,9 +456,10 @@ def _inertia_in_hull(m, R, b) -> np.ndarray:
     return Ri @ np.diag(m.body_inertia[b]) @ Ri.T
 
 
-def _hull(m: mujoco.MjModel, prefix: str):
+def _hull(m: mujoco.MjModel, prefix: str, column: bool = False):
     """(mechanism, HydroDescription, m_b, sum m x about the hull origin (3,), J_b about the hull
-    origin (3, 3)) of the hull body alone; ValueError for what the reference does not read."""
+    origin (3, 3)) of the hull body alone; ValueError for what the reference does not read (a
+    water column too unless ``column``: the summary reads it, the reference does not)."""
     from movingmass.mujoco.hydro import HydroDescription
 
     mech = read_mechanism(m, prefix)
@@ -466,7 +467,7 @@ def _hull(m: mujoco.MjModel, prefix: str):
     if hydro is None:
         raise ValueError(f"body {mech.hull_name!r} carries no hydrodynamics (plugin instance or "
                          f"callback text)")
-    if hydro.has_column:
+    if hydro.has_column and not column:
         raise ValueError(f"body {mech.hull_name!r}: a density_profile or compressibility (the water "
                          f"column) is not read into the multi-mass reference yet")
     g = np.asarray(m.opt.gravity, dtype=float)
@@ -523,6 +524,8 @@ def _params(m, mech, hydro, mass, moment, J, moving_mass, surfaces=()):
     engine = _engine(m, mech, hydro)
     if engine is not None:
         kwargs["buoyancy_engine"] = engine
+    if hydro.has_column:   # the water column the MJCF's hull carries (vehicle_params only)
+        kwargs.update(density_profile=hydro.density_profile, compressibility=hydro.compressibility)
     geoms = [gid for gid in range(m.body_geomadr[h], m.body_geomadr[h] + m.body_geomnum[h])
              if int(m.geom_type[gid]) == int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)]
     semi_axes = m.geom_size[geoms[0]].copy() if geoms else None
@@ -540,8 +543,9 @@ def vehicle_params(m: mujoco.MjModel, prefix: str = ""):
     merged (as :func:`reference_system`) and moving_mass the sum of the moving bodies' masses
     (their own inertia is theirs, not the hull's: models/seawing's convention for its battery in
     check_model). A summary (docs/model.md), not the dynamics, which MuJoCo and
-    :func:`reference_system` carry. Raises ValueError as :func:`reference_system`."""
-    mech, hydro, mass, moment, J = _hull(m, prefix)
+    :func:`reference_system` carry; the hull's water column (density_profile, compressibility)
+    included. Raises ValueError as :func:`reference_system` (but for the water column)."""
+    mech, hydro, mass, moment, J = _hull(m, prefix, column=True)
     moving = 0.0
     for b in mech.bodies:
         c, I_c = _centre_and_inertia(m, mech.hull, b)

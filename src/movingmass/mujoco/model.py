@@ -574,18 +574,16 @@ def check_model(m: mujoco.MjModel, params: VehicleParams | None = None, *, hydro
     geom (semi-axes, centre), the three slides (axes; ranges equal to ``slides`` (3, 2) [m] when
     given, as build_model's scenario.slide_ranges_of, else inside the hull box), the three force
     actuators, and the hydrodynamics of backend ``hydro`` (None: whichever the model carries).
+    A vehicle read by its mechanism is checked against its MJCF's one-mass summary instead
+    (:func:`_check_mechanism`).
     """
     params = VehicleParams() if params is None else params
     B = mujoco.mjtObj
     _close("opt.gravity", m.opt.gravity, [0.0, 0.0, -params.gravity])
     if not has_fixed_layout(m, prefix):
-        # One eccentric battery whose params are a scenario's point-mass model (models/seawing),
-        # or any mechanism against its MJCF's summary (mechanism.vehicle_params).
-        hull = mujoco.mj_name2id(m, B.mjOBJ_BODY, prefix + HULL)
-        free = hull >= 0 and m.body_parentid[hull] == 0 and m.body_jntnum[hull] == 1 and \
-            m.jnt_type[m.body_jntadr[hull]] == mujoco.mjtJoint.mjJNT_FREE
-        if not (free and _check_battery(m, params, prefix, hull, hydro)):
-            _check_mechanism(m, params, hydro, prefix)
+        # Any mechanism (models/seawing's battery, whose params may be a scenario's point-mass
+        # model of it) against its MJCF's summary (mechanism.vehicle_params).
+        _check_mechanism(m, params, hydro, prefix)
         return
     hull = _id(m, B.mjOBJ_BODY, prefix + HULL)
     if m.body_parentid[hull] != 0 or m.body_jntnum[hull] != 1 or \
@@ -681,10 +679,14 @@ _SUMMARY_FIELDS = ("hull_mass", "moving_mass", "hull_cg", "J_b", "hull_centre", 
 
 
 def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
-    """check_model for a vehicle read by its mechanism: ``params`` against the one-mass summary
-    of its MJCF (mechanism.vehicle_params: the hull with its fixed bodies, the moving bodies'
-    total mass), field by field, and the hydro backend's carrier on the hull."""
-    from movingmass.mujoco.mechanism import find_hull, vehicle_params
+    """check_model for a vehicle read by its mechanism (models/seawing's eccentric battery,
+    tests/fixtures/tandem): ``params`` against the one-mass summary of its MJCF
+    (mechanism.vehicle_params: the hull with its fixed bodies, moving_mass the moving bodies'
+    total; a moving body's own inertia is its own, not the hull's), field by field; each moving
+    body's centre of mass (at zero joint displacement) inside the hull box; the hull's ellipsoid
+    geom at the centre of buoyancy; and the backend's carrier with every number of the hull's
+    hydrodynamics, the buoyancy engine and the water column included (as for today's vehicles)."""
+    from movingmass.mujoco.mechanism import _pose_in_hull, find_hull, read_mechanism, vehicle_params
     h = find_hull(m, prefix)
     name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, h)
     backend = hydro if hydro is not None else hydro_backend(m, name)
@@ -706,41 +708,34 @@ def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
     for field in _SUMMARY_FIELDS:
         _close(f"{field} of {name!r} and its internal bodies (mechanism.vehicle_params)",
                getattr(want, field), getattr(got, field))
-
-
-def _check_battery(m, params: VehicleParams, prefix: str, hull: int, hydro) -> bool:
-    """A vehicle whose one internal body is an eccentric battery (slide + hinge about the long
-    axis: models/seawing) against params, whose moving_mass is that battery as a point mass.
-
-    False when the model has another mechanism (the caller's checks then name what is missing).
-    Checks gravity (done by the caller), the hull's mass, CG and inertia (the battery carries its
-    own inertia: no eps is taken from the hull), the battery's mass and its centre of mass inside
-    the hull box, the hull geom and the hydrodynamics, as check_model does for the point mass.
-    """
-    from movingmass.mujoco.mechanism import read_mechanism
-
-    mech = read_mechanism(m, prefix)
-    if len(mech.bodies) != 1 or mech.bodies[0].kind != "slide_hinge":
-        return False
-    battery = mech.bodies[0]
-    _close(f"body_mass[{prefix}{HULL}] (m_b)", m.body_mass[hull], params.hull_mass)
-    _close(f"body_ipos[{prefix}{HULL}] (hull_cg)", m.body_ipos[hull], params.hull_cg,
-           scale=params.semi_axes.max())
-    r = _quat_mat(m.body_iquat[hull])
-    _close(f"hull inertia about its CG (body_inertia/iquat[{prefix}{HULL}])",
-           r @ np.diag(m.body_inertia[hull]) @ r.T, params.hull_inertia_cg)
-    _close(f"body_mass[{battery.name}] (moving_mass)", battery.mass, params.moving_mass)
-    if np.any(np.abs(battery.ipos) >= params.semi_axes):
-        raise ValueError(f"model/params mismatch: the centre of mass of {battery.name!r} "
-                         f"{battery.ipos.tolist()} is outside the hull box {params.semi_axes.tolist()}")
-    geom = _id(m, mujoco.mjtObj.mjOBJ_GEOM, prefix + HULL)
-    if m.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID or m.geom_bodyid[geom] != hull:
-        raise ValueError(f"model/params mismatch: geom {prefix + HULL!r} must be an ellipsoid of body {prefix + HULL!r}")
-    _close(f"geom_size[{prefix}{HULL}] (semi_axes)", m.geom_size[geom], params.semi_axes)
-    _close(f"geom_pos[{prefix}{HULL}] (hull_centre)", m.geom_pos[geom], params.hull_centre,
-           scale=params.semi_axes.max())
-    _check_hydro(m, params, hydro, prefix, geom)
-    return True
+    for body in read_mechanism(m, prefix).moving:
+        R, p = _pose_in_hull(m, h, body.id)
+        centre = p + R @ body.ipos
+        if np.any(np.abs(centre) >= params.semi_axes):
+            raise ValueError(f"model/params mismatch: the centre of mass of {body.name!r} "
+                             f"{centre.tolist()} is outside the hull box {params.semi_axes.tolist()}")
+    geoms = [g for g in range(m.body_geomadr[h], m.body_geomadr[h] + m.body_geomnum[h])
+             if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_ELLIPSOID]
+    if geoms:   # vehicle_params reads the semi-axes from the first one (checked above)
+        _close(f"geom_pos[{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, geoms[0])}] (hull_centre)",
+               m.geom_pos[geoms[0]], params.hull_centre, scale=params.semi_axes.max())
+    description = HydroDescription.from_model(m, h)
+    engine = getattr(params, "buoyancy_engine", None)
+    if engine is None and description.engine:
+        raise ValueError(f"model/params mismatch: the model has a buoyancy engine {description.engine!r}, "
+                         f"VehicleParams none")
+    if engine is not None:
+        if not description.engine:
+            raise ValueError(f"model/params mismatch: VehicleParams have a buoyancy engine, body {name!r}'s "
+                             f"hydrodynamics name none")
+        have, where = summary.buoyancy_engine, f"of engine {description.engine!r} on {name!r}"
+        _close(f"site_pos {where} (buoyancy_engine.position)", have.position, engine.position,
+               scale=params.semi_axes.max())
+        _close(f"actuator_actrange {where} (buoyancy_engine.volume_range)", have.volume_range,
+               engine.volume_range)
+        _close(f"actuator_ctrlrange {where} (buoyancy_engine.max_rate)", have.max_rate, engine.max_rate)
+    _compare_hydro(description, HydroDescription.from_params(params, engine=description.engine if engine else ""),
+                   f"hydrodynamics of {name!r} ({kind})", params)
 
 
 def _check_engine(m, params: VehicleParams, prefix: str, body: int) -> str:
@@ -779,25 +774,11 @@ def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> Non
         raise ValueError(f"model/params mismatch: hydro={backend!r} but body {prefix + HULL!r} carries {have}")
     engine = _check_engine(m, params, prefix, body)
     if want_kind is not None:
-        got = HydroDescription.from_model(m, body)
         want = HydroDescription.from_params(params, engine=prefix + engine if engine else "")
         if backend == "mujoco_fluid":
             want = dataclasses.replace(want, added_inertia=np.zeros((6, 6)))
-        where = f"hydrodynamics of {prefix + HULL!r} ({kind})"
-        for field in dataclasses.fields(HydroDescription):
-            a, b = getattr(got, field.name), getattr(want, field.name)
-            if field.name == "engine":
-                if a != b:
-                    raise ValueError(f"model/params mismatch: {where} engine is {a!r}, VehicleParams give {b!r}")
-                continue
-            if field.name == "density_profile" and (a is None or b is None):
-                if (a is None) != (b is None):
-                    raise ValueError(f"model/params mismatch: {where} density_profile is "
-                                     f"{'absent' if a is None else 'given'}, VehicleParams "
-                                     f"{'give none' if b is None else 'give one'}")
-                continue
-            scale = {"centre": params.semi_axes.max(), "added_inertia": np.abs(params.theta).max()}.get(field.name)
-            _close(f"{where} {field.name}", a, b, scale=scale)
+        _compare_hydro(HydroDescription.from_model(m, body), want,
+                       f"hydrodynamics of {prefix + HULL!r} ({kind})", params)
     if backend == "mujoco_fluid":
         _close("opt.density (rho)", m.opt.density, params.fluid_density)
         _close("opt.viscosity", m.opt.viscosity, 0.0, scale=1.0)
@@ -812,6 +793,25 @@ def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> Non
     elif m.opt.density != 0.0 or m.opt.viscosity != 0.0:
         raise ValueError(f"model/params mismatch: hydro={backend!r} needs MuJoCo's fluid model off "
                          f"(density {m.opt.density}, viscosity {m.opt.viscosity})")
+
+
+def _compare_hydro(got: HydroDescription, want: HydroDescription, where: str, params: VehicleParams) -> None:
+    """ValueError naming the first field of the model's hydrodynamics ``got`` that differs from
+    ``want`` (the params'); ``where`` names the hull and its carrier."""
+    for field in dataclasses.fields(HydroDescription):
+        a, b = getattr(got, field.name), getattr(want, field.name)
+        if field.name == "engine":
+            if a != b:
+                raise ValueError(f"model/params mismatch: {where} engine is {a!r}, VehicleParams give {b!r}")
+            continue
+        if field.name == "density_profile" and (a is None or b is None):
+            if (a is None) != (b is None):
+                raise ValueError(f"model/params mismatch: {where} density_profile is "
+                                 f"{'absent' if a is None else 'given'}, VehicleParams "
+                                 f"{'give none' if b is None else 'give one'}")
+            continue
+        scale = {"centre": params.semi_axes.max(), "added_inertia": np.abs(params.theta).max()}.get(field.name)
+        _close(f"{where} {field.name}", a, b, scale=scale)
 
 
 def load_model(path=MODEL_XML, params: VehicleParams | None = None, hydro: str | None = None) -> mujoco.MjModel:
