@@ -96,6 +96,9 @@ def _simulate(scenario: Scenario, model: str, hydro: str, progress, **options) -
         if hydro not in ("auto", None) or options:
             raise ValueError("the reference model takes no hydro backend or MuJoCo options")
     if model == "reference" and scenario.mechanism:   # the several-mass reference of its MJCF
+        if scenario.vehicle.density_profile is not None:   # MuJoCo's plugin and callback carry it
+            raise ValueError("scenario.environment.density_profile: the several-mass reference has no "
+                             "water column yet (use --model mujoco)")
         from movingmass.mechanism_reference import simulate_mechanism_reference
         from movingmass.scenario import _mechanism_model
         states, internal = simulate_mechanism_reference(scenario, _mechanism_model(scenario.model)[0])

@@ -450,9 +450,12 @@ def _mechanism_fields(d: dict, given: dict, model: str, mechanism) -> tuple:
     if d["controller"]["type"] != "none":
         raise ValueError(f"scenario.controller.type: {where}: the laws {short(d['controller']['type'])} "
                          f"drive today's point mass on u_x/y/z; use 'none' and controller.setpoints")
-    if d["environment"]["density_profile"] is not None:
-        raise ValueError(f"scenario.environment.density_profile: {where}: a water column is not "
-                         f"read for such vehicles yet")
+    profile = d["environment"]["density_profile"]
+    if profile is not None:   # the water's, not the vehicle's: build_model writes it into the hull
+        try:
+            vehicle = vehicle.with_(density_profile=profile)
+        except ValueError as exc:
+            raise ValueError(f"scenario.{exc}") from None
     lay = VehicleLayout(m)
     data = mujoco.MjData(m)
     masses, setpoints = d["initial"]["masses"], d["controller"]["setpoints"]
