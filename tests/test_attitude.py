@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from movingmass.state import gravity_direction, pitch_from_gravity
+from movingmass.state import gravity_direction, pitch_from_gravity, tilt_deg
 
 EPS = np.finfo(float).eps
 
@@ -41,3 +41,17 @@ def test_pitch_signs_batch_shape_and_the_clip():
     over = 1.0 + 4 * EPS
     assert float(pitch_from_gravity([-over, 0.0, 0.0])) == np.pi / 2
     assert float(pitch_from_gravity(np.array([over, 0.0, 0.0]))) == -np.pi / 2
+
+
+def test_tilt_is_the_angle_of_the_body_3_axis_from_the_downward_vertical():
+    # scipy's rotation matrix: the body 3-axis in the world is its third column; the downward
+    # vertical is (0, 0, -1) in MuJoCo's z-up world. Round-off: the two cosines differ by a few
+    # eps, which arccos multiplies by 1 / sin(tilt) <= 2.9 for the tilts drawn (20-160 deg):
+    # ~2e-15 rad, 1.5e-13 deg; 1e-12 deg bounds it.
+    rng = np.random.default_rng(7)
+    rot = Rotation.from_euler("ZYX", np.c_[rng.uniform(-np.pi, np.pi, 50), rng.uniform(-1.2, 1.2, 50),
+                                           rng.uniform(0.4, 2.7, 50)])
+    x, y, z, w = rot.as_quat().T
+    want = np.degrees(np.arccos(-rot.as_matrix()[:, 2, 2]))
+    assert want.min() > 20 and want.max() < 160
+    np.testing.assert_allclose(tilt_deg(np.c_[w, x, y, z]), want, rtol=0, atol=1e-12)

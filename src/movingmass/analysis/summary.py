@@ -5,15 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from movingmass.reference.equations import casimirs1, hamiltonian1, reduced_of, state_to_case1
-from movingmass.state import State, gravity_direction as gamma_of
+from movingmass.state import State, tilt_deg   # tilt_deg is state's; still importable from here
 from movingmass.scenario import Scenario
 
 __all__ = ["tilt_deg", "summarize"]
-
-
-def tilt_deg(quaternion: np.ndarray) -> np.ndarray:
-    """Angle between the long (body 3) axis and the downward vertical [deg], shape (...,)."""
-    return np.degrees(np.arccos(np.clip(gamma_of(quaternion)[..., 2], -1.0, 1.0)))
 
 
 def _first_exit(scenario: Scenario, t: np.ndarray, r: np.ndarray):
