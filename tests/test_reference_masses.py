@@ -270,3 +270,84 @@ def test_bad_systems_are_refused():
         mm.MassSystem(params, [mm.FreeMass("a", 6.0), mm.FreeMass("a", 4.0)])
     with pytest.raises(ValueError, match="mass must be > 0"):
         mm.MassSystem(params, [mm.FreeMass("a", 10.0), mm.FreeMass("b", 0.0)])
+
+
+# ----- the buoyancy engine's pump and a uniform current: today's one-mass reference's terms -----
+ENGINE = {"position": [0.02, -0.01, -0.1], "volume_range": [-5e-4, 5e-4], "max_rate": 1e-5}
+# Linear damping only: the quadratic |nu| nu is C1 where a velocity relative to the water
+# crosses 0, and two DOP853 runs whose steps differ meet those kinks differently (measured 1e-10
+# m/s apart over 2 s with it, 3e-15 without); the comparison below is of the equations.
+PUMPED = VehicleParams(semi_axes=(0.2, 0.15, 0.6), hull_cg=(0.01, -0.02, 0.03), moving_mass=8.0,
+                       hull_mass=80.0, buoyancy_engine=ENGINE, damping={"linear": [1, 2, 3, 4, 5, 6]})
+
+
+def _servo_pump(t, s):
+    """A commanded rate that reads the state (the engine volume and the depth) and saturates:
+    beyond +-max_rate near the start and the ends of the range, so that pump_rate clips it."""
+    return 4e-5 * np.sin(0.7 * t) - 0.02 * (s.engine_volume - 2e-4) + 1e-6 * s.position[2]
+
+
+def test_one_free_mass_with_the_pump_is_todays_case2_field():
+    """dV-dot is equations.pump_rate of the commanded rate, and the engine's volume enters the
+    hull's buoyancy force and moment, as in today's case2_rhs: random states with dV across the
+    range and at both ends (where the rate stops pushing outward), tolerance as above."""
+    p = PUMPED.arrays()
+    system = mm.MassSystem(p, [mm.FreeMass("mass", PUMPED.moving_mass)])
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=3) * 10
+    volumes = np.concatenate([rng.uniform(-5e-4, 5e-4, 16), [-5e-4, 5e-4, -5e-4, 5e-4]])
+    rates = []
+    for k, dv in enumerate(volumes):
+        s = _random_state(rng, 1)._replace(engine_volume=float(dv))
+        t = float(k)
+        y_old = state_to_case2(_as_state(s), p)
+        f_old = case2_rhs(t, y_old, p, lambda t_, st: u, pump=_servo_pump)
+        f_new = mm.rhs(t, mm.to_y(system, t, s), system, lambda t_, st: u[None], pump=_servo_pump)
+        np.testing.assert_allclose(f_new, f_old, rtol=0, atol=1e-11 * np.abs(f_old).max())
+        assert f_new[-1] == f_old[-1]   # the same pump_rate, bit for bit
+        rates.append(f_new[-1])
+    # not vacuous: the rate moved dV (clipped to max_rate at some states, stopped at some ends)
+    rates = np.abs(rates)
+    assert rates.max() == 1e-5 and np.any((rates > 0) & (rates < 1e-5)) and np.any(rates == 0)
+
+
+def test_one_free_mass_in_a_current_with_the_pump_is_todays_water_frame_run():
+    """trajectory() in a current with the pump running against today's reference_in_current
+    (Case 2, the same DOP853 tolerances), from the same ground-frame start, with a control law
+    and a pump that read the ground-frame state (the velocity and the depth, which differ in
+    the water's frame by R^T c and c_z t): both hand the callables the same states.
+
+    Both integrate the same field by DOP853 at rtol = atol = 1e-12 (the state vectors are the
+    same, entry for entry); each carries a global error of the order of the tolerance, so bound
+    1e-10 m (m/s), 1e-16 m^3 (dV ~1e-4 m^3 at rtol 1e-12); measured 3e-15 m/s, dV 5e-19 m^3
+    (the two fields agree to round-off, so DOP853 takes the same steps). The pump stays inside
+    +-max_rate: a clipped rate has kinks that DOP853 steps through to its atol on dV, 1e-12 m^3
+    (measured 2.1e-12 m^3, and so 2e-10 m in 2 s from rho g dV on ~90 kg), which would test
+    the step sequences, not the equations (the clipping itself is checked above, bit for bit).
+    Not vacuous: the run handed water-frame states instead parts by more than 1e-4 m."""
+    from movingmass.reference.water import from_water_frame, reference_in_current, to_water_frame
+    p = PUMPED.arrays()
+    system = mm.MassSystem(p, [mm.FreeMass("mass", PUMPED.moving_mass)])
+    c = np.array([0.2, -0.1, 0.05])
+
+    def law(t, s):   # a damped spring on the mass plus a drag-like force on the ground velocity
+        return -300.0 * (s.mass_position - [0.0, 0.0, 0.05]) - 20.0 * s.mass_velocity - 5.0 * s.velocity
+
+    s0 = _random_state(np.random.default_rng(4), 1, scale=0.3)._replace(engine_volume=1e-4)
+    t = np.linspace(0.0, 2.0, 5)
+
+    def pump(t, s):   # smooth, and |rate| <= 8e-6 + 2e-7 + 2e-7 < max_rate over the run (|b_z| < 2 m)
+        return 8e-6 * np.sin(0.7 * t) - 0.002 * (s.engine_volume - 2e-4) + 1e-7 * s.position[2]
+
+    old = reference_in_current(p, _as_state(s0), t, c, law, pump, case=2)
+    new = mm.trajectory(system, s0, t, lambda t_, st: law(t_, _as_state(st))[None], pump, c)
+    for key, got in (("position", [s.position for s in new]), ("velocity", [s.velocity for s in new]),
+                     ("mass_position", [s.mass_positions[0] for s in new])):
+        assert np.abs(np.array(got) - getattr(old, key)).max() < 1e-10, key
+    assert np.abs(np.array([s.engine_volume for s in new]) - old.engine_volume).max() < 1e-16
+    assert np.abs(old.engine_volume[-1] - old.engine_volume[0]) > 1e-6   # it pumped
+    assert np.abs(old.position[:, 2]).max() < 2.0
+    y = mm.integrate(system, mm.to_y(system, 0.0, to_water_frame(s0, 0.0, c)), t,   # unwrapped callables
+                     lambda t_, st: law(t_, _as_state(st))[None], pump)
+    wrong = [from_water_frame(mm.to_state(system, ti, yi), ti, c) for ti, yi in zip(t, y)]
+    assert np.abs(np.array([s.position for s in wrong]) - old.position).max() > 1e-4
