@@ -61,6 +61,7 @@ __all__ = [
     "glide_eigenvalues",
     "glide_from_pitch",
     "glide_jacobian",
+    "jacobian_coordinates",
     "glide_quaternion",
     "holding_force",
     "shallowest_glide_angles",
@@ -609,33 +610,45 @@ def linearize_glide(params: VehicleParams, glide: SteadyGlide, step: float = 1e-
 # mirror symmetry. Each checks the other (tests/test_glide_control.py: the same 14 eigenvalues).
 # The coordinates of glide_jacobian: (q, Pi, P, r, P_mbar) of the full Case 2 state, i.e. its
 # components 3:19 (no position b, which no force depends on, and no engine volume, which the
-# engine holds).
+# engine holds). In a water column the buoyancy depends on the height b_z: glide_jacobian(...,
+# depth=True) then adds it in front, components (2, 3:19) (JACOBIAN_DEPTH_COORDINATES).
 JACOBIAN_SLICE = slice(3, 19)
+JACOBIAN_DEPTH_COORDINATES = np.r_[2, 3:19]
+
+
+def jacobian_coordinates(depth: bool = False):
+    """The components of the full Case 2 state that :func:`glide_jacobian` differentiates:
+    :data:`JACOBIAN_SLICE` (16), or with ``depth`` (b_z, q, Pi, P, r, P_mbar) (17)."""
+    return JACOBIAN_DEPTH_COORDINATES if depth else JACOBIAN_SLICE
 
 
 def glide_jacobian(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),
-                   step: float = 1e-7) -> np.ndarray:
-    """(16, 16) Jacobian [1/s] of the full reference vector field at ``glide``.
+                   step: float = 1e-7, depth: bool = False) -> np.ndarray:
+    """(16, 16) Jacobian [1/s] of the full reference vector field at ``glide``; (17, 17) with
+    ``depth``.
 
-    Coordinates: (q, Pi, P, r, P_mbar) of the Case 2 state (:data:`JACOBIAN_SLICE`). The mass is
-    driven by u = u_glide - K (r - r_p) - D r-dot (K, D (3,) [N/m], [N s/m]; zero: the constant
-    force of the glide, as a constant MuJoCo ctrl), the engine holds its volume. Central
-    differences of step ``step``.
+    Coordinates: (q, Pi, P, r, P_mbar) of the Case 2 state (:data:`JACOBIAN_SLICE`); with
+    ``depth``, the hull origin's height b_z [m] first (world z, up: the depth is -b_z), whose
+    row is b_z-dot = (R v)_z and whose column is the water column's buoyancy gradient (zero
+    without a column). The mass is driven by u = u_glide - K (r - r_p) - D r-dot (K, D (3,)
+    [N/m], [N s/m]; zero: the constant force of the glide, as a constant MuJoCo ctrl), the engine
+    holds its volume. Central differences of step ``step`` (b_z in m).
     """
     K, D = np.diag(np.asarray(K, dtype=float)), np.diag(np.asarray(D, dtype=float))
     arrays = params.arrays()
     y0 = state_to_case2(glide.state(), arrays)
     u0, r0 = np.asarray(glide.control), np.asarray(glide.mass_position)
+    coords = jacobian_coordinates(depth)
 
     def control(t, s):
         return u0 - K @ (s.mass_position - r0) - D @ s.mass_velocity
 
     def rate(x):
         y = y0.copy()
-        y[JACOBIAN_SLICE] = x
-        return case2_rhs(0.0, y, arrays, control)[JACOBIAN_SLICE]
+        y[coords] = x
+        return case2_rhs(0.0, y, arrays, control)[coords]
 
-    return _central_jacobian(rate, y0[JACOBIAN_SLICE], step)
+    return _central_jacobian(rate, y0[coords], step)
 
 
 def glide_eigenvalues(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),

@@ -30,14 +30,21 @@ from scipy.optimize import linear_sum_assignment
 
 from movingmass._linalg import quat_mul, quat_to_mat
 from movingmass._progress import bar, meter
-from movingmass.analysis.glide import JACOBIAN_SLICE, SteadyGlide, glide_jacobian, steady_glide
+from movingmass.analysis.glide import (
+    JACOBIAN_SLICE,
+    SteadyGlide,
+    glide_jacobian,
+    jacobian_coordinates,
+    steady_glide,
+)
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import case2_to_state, state_to_case2
 from movingmass.state import State, gravity_direction
 
 __all__ = ["GlideStability", "MujocoLinearization", "glide_stability", "mujoco_linearization",
            "glide_control", "simulate_glide", "mode_start", "fit_modes", "fit_mode", "match_eigenvalues",
-           "glide_deviation", "nearby_start", "linear_bound"]
+           "glide_deviation", "nearby_start", "linear_bound", "depth_coupled", "fit_depth_mode",
+           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues"]
 
 # Jacobian coordinates (q, Pi, P, r, P_mbar) that the mirror y -> -y (world and body) keeps
 # (even: the vertical plane) or flips (odd: lateral). The attitude of pitch theta is
@@ -75,19 +82,23 @@ def match_eigenvalues(a, b) -> np.ndarray:
 
 
 # ----- the reference linearization ------------------------------------------------------------------
-def _structural_bases(glide: SteadyGlide):
+def _structural_bases(glide: SteadyGlide, depth: bool = False):
     """Orthonormal (16, 8) and (16, 6) bases of the longitudinal and lateral coordinates without
     the two structural zeros: the quaternion's norm w (a left null vector: |q| is conserved, so
     J maps into w-perp) and the heading h (a right null vector: turning the glide about the
     vertical changes no force). In the basis (h, C, w) the Jacobian is [[0, *, *], [0, C^T J C,
-    *], [0, 0, 0]], so C^T J C has exactly the other 14 eigenvalues."""
-    n = JACOBIAN_SLICE.stop - JACOBIAN_SLICE.start
+    *], [0, 0, 0]], so C^T J C has exactly the other 14 eigenvalues. With ``depth`` the
+    coordinates are glide_jacobian's 17 (b_z first, vertical-plane: the mirror keeps it) and the
+    bases (17, 9) and (17, 6)."""
+    off = 1 if depth else 0
+    n = JACOBIAN_SLICE.stop - JACOBIAN_SLICE.start + off
     q0 = np.asarray(glide.quaternion)
     w, h = np.zeros(n), np.zeros(n)
-    w[:4] = q0
-    h[:4] = 0.5 * quat_mul(np.array([0.0, 0.0, 0.0, 1.0]), q0)   # d/dpsi of exp(psi k / 2) q0
+    w[off:off + 4] = q0
+    h[off:off + 4] = 0.5 * quat_mul(np.array([0.0, 0.0, 0.0, 1.0]), q0)   # d/dpsi of exp(psi k / 2) q0
     eye = np.eye(n)
-    even, odd = eye[:, _EVEN], eye[:, _ODD]
+    even = eye[:, np.r_[0, _EVEN + 1]] if depth else eye[:, _EVEN]
+    odd = eye[:, _ODD + off]
     return even @ null_space((even.T @ w)[None, :]), odd @ null_space((odd.T @ h)[None, :])
 
 
@@ -96,9 +107,21 @@ def _sorted(ev: np.ndarray) -> np.ndarray:
     return ev[np.lexsort((-ev.imag, -ev.real))]
 
 
-def _modes(params, glide, K, D, step):
-    jac = glide_jacobian(params, glide, K, D, step)
-    c_long, c_lat = _structural_bases(glide)
+def depth_coupled(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),
+                  step: float = 1e-7) -> bool:
+    """Whether the glide's linearization keeps the depth as a state: a water column
+    (``params.has_ocean``) whose buoyancy changes with the depth there, i.e. a column of the
+    17-coordinate Jacobian along b_z that is not exactly zero (a constant-density table with an
+    incompressible hull, or its held end beyond the table, leaves it exactly zero: the depth is
+    then a structural zero like the heading, and the 14 modes are today's, bit for bit)."""
+    if not params.arrays().has_ocean:
+        return False
+    return bool(np.any(glide_jacobian(params, glide, _gains("K", K), _gains("D", D), step, depth=True)[:, 0]))
+
+
+def _modes(params, glide, K, D, step, depth=False):
+    jac = glide_jacobian(params, glide, K, D, step, depth=depth)
+    c_long, c_lat = _structural_bases(glide, depth)
     c = np.hstack([c_long, c_lat])
     m = c.T @ jac @ c
     k = c_long.shape[1]
@@ -113,13 +136,17 @@ def _modes(params, glide, K, D, step):
 class GlideStability:
     """The modes of a glide under u = u_glide - K (r - r_p) - D r-dot. Eigenvalues [1/s].
 
-    eigenvalues (14,) complex, decreasing real part (the two structural zeros removed);
-    longitudinal (8,), lateral (6,): the vertical-plane and out-of-plane modes (None if the
+    eigenvalues (14,) complex, decreasing real part (the two structural zeros removed); (15,)
+    when depth_state (a water column whose buoyancy changes with depth: the depth is a state,
+    docs/stability.md "Glides in a water column"); depth_mode (None without depth_state): the
+    eigenvalues in which the depth's participation factor exceeds 1/4 (a glide: one, real; a
+    neutral float: its heave pair);
+    longitudinal (8,) ((9,) with depth_state), lateral (6,): the vertical-plane and out-of-plane modes (None if the
     vehicle is not mirror-symmetric about its e1-e3 plane); tolerance: the real parts' estimated
     error (central differences at step and 10 step); stable: every real part below -tolerance;
     least_stable: eigenvalues[0], least_stable_kind "longitudinal", "lateral" (or None);
     phugoid: the slowest longitudinal pair (the two longitudinal eigenvalues of smallest modulus
-    beyond the tolerance of zero: a conjugate pair, or two real ones when overdamped), with its
+    beyond the tolerance of zero, the depth mode aside: a conjugate pair, or two real ones when overdamped), with its
     period 2 pi / |Im| [s] (None when overdamped) and damping ratio -Re/|lambda| (overdamped:
     -(l1 + l2) / (2 sqrt(l1 l2)) > 1; None when the two slowest are not such a pair).
     """
@@ -136,6 +163,8 @@ class GlideStability:
     phugoid_damping_ratio: float | None
     K: np.ndarray
     D: np.ndarray
+    depth_state: bool = False
+    depth_mode: np.ndarray | None = None
 
     def kind_of(self, mode: complex) -> str | None:
         """"longitudinal" or "lateral": the family of the eigenvalue nearest ``mode`` (None if
@@ -152,7 +181,8 @@ class GlideStability:
                 "phugoid_period_s": self.phugoid_period_s, "phugoid_damping_ratio": self.phugoid_damping_ratio,
                 "phugoid_eigenvalues": pairs(self.phugoid),
                 "least_stable_mode": self.least_stable_kind, "eigenvalue_tolerance": float(self.tolerance),
-                "stability_gains": {"K": self.K.tolist(), "D": self.D.tolist()}}
+                "stability_gains": {"K": self.K.tolist(), "D": self.D.tolist()},
+                "depth_state": bool(self.depth_state), "depth_mode_eigenvalues": pairs(self.depth_mode)}
 
 
 def _phugoid(lon: np.ndarray, tol: float):
@@ -184,24 +214,54 @@ def glide_stability(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0)
     K, D = _gains("K", K), _gains("D", D)
     if not np.isfinite(step) or step <= 0:
         raise ValueError(f"step must be a positive number, got {step!r}")
-    ev, lon, lat = _modes(params, glide, K, D, step)
-    coarse, _, _ = _modes(params, glide, K, D, 10 * step)
+    depth = depth_coupled(params, glide, K, D, step)
+    ev, lon, lat = _modes(params, glide, K, D, step, depth)
+    coarse, _, _ = _modes(params, glide, K, D, 10 * step, depth)
     # Error estimate: twice the change from step to 10 step. Round-off (~1/step) makes the change
     # 0.9-1.1 times the error at step; a Jordan block (a neutral mass under K = 0) splits by the
     # square root of the round-off, and the change is (1 - 10^-1/2) = 0.68 of the split: twice
     # the change covers both. (Truncation, ~step^2, is then overestimated, which is safe.)
     tol = 2.0 * float(np.abs(ev - coarse[match_eigenvalues(ev, coarse)]).max())
+    mode = _depth_mode(params, glide, K, D, step) if depth else None
     order = np.lexsort((-ev.imag, -ev.real))
     ev = ev[order]
     kind = None
     if lon is not None:
         kind = "longitudinal" if order[0] < lon.size else "lateral"
-        pair, period, zeta = _phugoid(lon, tol)
+        pair, period, zeta = _phugoid(lon if mode is None else _without(lon, mode), tol)
         lon, lat = _sorted(lon), _sorted(lat)
     else:
         pair = period = zeta = None
     return GlideStability(ev, lon, lat, tol, bool(ev[0].real < -tol), complex(ev[0]), kind, pair, period,
-                          zeta, K, D)
+                          zeta, K, D, depth, mode)
+
+
+# A mode is the depth's when the depth's participation factor in it exceeds this: the factors sum
+# to 1 over the modes, a glide's depth mode holds ~1, a float's heave pair 1/2 each.
+_DEPTH_PARTICIPATION = 0.25
+
+
+def _depth_mode(params, glide, K, D, step) -> np.ndarray:
+    """The depth mode: the eigenvalues (decreasing real part) of C^T J C (glide_jacobian with the
+    depth, C the bases of :func:`_structural_bases`) whose depth participation factor
+    |(e_d . v_k)(w_k . e_d)| (right and left eigenvectors in the 17 coordinates, w_k . v_k = 1;
+    unit-free) exceeds _DEPTH_PARTICIPATION: one real mode for a glide, a pair for a float."""
+    from scipy.linalg import eig
+    jac = glide_jacobian(params, glide, K, D, step, depth=True)
+    c = np.hstack(_structural_bases(glide, True))
+    ev, left, right = eig(c.T @ jac @ c, left=True, right=True)
+    v, w = c @ right, c @ left.conj()                      # columns: v_k, w_k (w_k^T J = lambda_k w_k^T)
+    share = np.abs(v[0] * w[0] / np.sum(w * v, axis=0))
+    return _sorted(ev[share > _DEPTH_PARTICIPATION])
+
+
+def _without(ev: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """ev without the eigenvalue nearest each of ``modes``."""
+    keep = np.ones(ev.size, dtype=bool)
+    for z in modes:
+        dist = np.where(keep, np.abs(ev - z), np.inf)
+        keep[np.argmin(dist)] = False
+    return ev[keep]
 
 
 # ----- MuJoCo's linearization ------------------------------------------------------------------------
@@ -221,7 +281,8 @@ class MujocoLinearization:
     contains (rows of qvel: (A_d - I)/dt, exact for semi-implicit Euler, v' = v + dt a(x); rows
     of qpos: the kinematics dq' = dq + dt v', read back from A_d); eigenvalues (14,) of jacobian
     and transition_eigenvalues (14,) log(mu)/dt of A_d (first order in dt), both without the five
-    structural modes (hull position, heading, engine volume); euler_defect: max |A_d[qpos] -
+    structural modes (hull position, heading, engine volume; 15 and four in a water column that
+    keeps the depth as a state, :func:`depth_coupled`); euler_defect: max |A_d[qpos] -
     I - dt A_d[qvel]|, the check that the step is semi-implicit Euler.
     """
 
@@ -233,12 +294,13 @@ class MujocoLinearization:
     dt: float
 
 
-def _mujoco_structural(lay, glide: SteadyGlide, nv: int, n: int):
+def _mujoco_structural(lay, glide: SteadyGlide, nv: int, n: int, depth: bool = False):
     """Orthonormal (n, n - 5) basis without the right null vectors (hull position: 3; heading: the
     rotation about the world vertical, which turns the attitude by R^T k in body axes and the
-    world velocity by k x v) and the left null vector (the engine's volume, held)."""
+    world velocity by k x v) and the left null vector (the engine's volume, held); (n, n - 4)
+    with ``depth``, where the height is a state (a water column: :func:`depth_coupled`)."""
     k = np.array([0.0, 0.0, 1.0])
-    right = [np.eye(n)[lay.dof_free[i]] for i in range(3)]
+    right = [np.eye(n)[lay.dof_free[i]] for i in range(2 if depth else 3)]
     h = np.zeros(n)
     h[lay.dof_free[3:]] = quat_to_mat(np.asarray(glide.quaternion)).T @ k
     h[nv + lay.dof_free[:3]] = np.cross(k, glide.world_velocity)
@@ -286,7 +348,7 @@ def mujoco_linearization(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0,
     # continuous Jacobian are then A_d[v] - dt J[v] (= [0, I, 0] to round-off).
     defect = float(np.abs(a_d[pos] - eye[pos] - dt * a_d[vel]).max())
     jac[pos] = a_d[vel] - dt * jac[vel]
-    c = _mujoco_structural(lay, glide, nv, n)
+    c = _mujoco_structural(lay, glide, nv, n, depth_coupled(params, glide, K, D))
     ev = np.linalg.eigvals(c.T @ jac @ c)
     ev_d = np.log(np.linalg.eigvals(c.T @ a_d @ c).astype(complex)) / dt
     return MujocoLinearization(a_d, jac, _sorted(ev), _sorted(ev_d), defect, float(dt))
@@ -331,24 +393,32 @@ def glide_deviation(glide: SteadyGlide, states: State) -> dict:
 def mode_start(params: VehicleParams, glide: SteadyGlide, mode: complex, amplitude: float, K=(0.0, 0.0, 0.0),
                D=(0.0, 0.0, 0.0), step: float = 1e-7) -> State:
     """The glide's State plus ``amplitude`` times the real part of the eigenvector of the
-    eigenvalue nearest ``mode`` [1/s] (of :func:`glide_stability`'s Jacobian), scaled so that the
-    largest of |Delta Gamma| (rad, to first order) and |Delta v| / V is ``amplitude``. A run from
-    it follows e^(mode t) to first order; the rest is O(amplitude^2)."""
+    eigenvalue nearest ``mode`` [1/s] (of :func:`glide_stability`'s Jacobian, with the depth
+    where :func:`depth_coupled`), scaled so that the largest of |Delta Gamma| (rad, to first
+    order) and |Delta v| / V is ``amplitude``; for the depth mode (the eigenvalue nearest
+    ``mode`` is :attr:`GlideStability.depth_mode`), so that the depth moves by ``amplitude``
+    [m] (down). A run from it follows e^(mode t) to first order; the rest is O(amplitude^2)."""
     _check(params, glide)
     amplitude = float(amplitude)
     if not np.isfinite(amplitude) or amplitude <= 0:
         raise ValueError(f"amplitude must be a positive number, got {amplitude!r}")
-    jac = glide_jacobian(params, glide, _gains("K", K), _gains("D", D), step)
+    K, D = _gains("K", K), _gains("D", D)
+    depth = depth_coupled(params, glide, K, D, step)
+    jac = glide_jacobian(params, glide, K, D, step, depth=depth)
     w, vecs = np.linalg.eig(jac)
-    vec = vecs[:, np.argmin(np.abs(w - mode))].real
+    k = np.argmin(np.abs(w - mode))
+    vec = vecs[:, k].real
     arrays = params.arrays()
     y0 = state_to_case2(glide.state(), arrays)
+    coords = jacobian_coordinates(depth)
 
     def start(scale):
         y = y0.copy()
-        y[JACOBIAN_SLICE] += scale * vec
+        y[coords] += scale * vec
         return case2_to_state(y, arrays)
 
+    if depth and k in {int(np.argmin(np.abs(w - z))) for z in glide_stability(params, glide, K, D, step).depth_mode}:
+        return start(-amplitude / vec[0])   # b_z is the first coordinate; the depth is -b_z
     dev = glide_deviation(glide, start(1e-6))   # the size per unit of vec, to first order
     size = max(np.abs(dev["gamma"]).max(), np.linalg.norm(start(1e-6).velocity - glide.velocity) / glide.speed)
     return start(amplitude * 1e-6 / size)
@@ -404,6 +474,135 @@ def fit_mode(params: VehicleParams, glide: SteadyGlide, mode: complex, amplitude
                             model=model, progress=progress)
     names = _LATERAL_CHANNELS if kind == "lateral" else _LONGITUDINAL_CHANNELS
     return fit_modes(t, _channels(glide, states, names), 2 if abs(complex(mode).imag) > 0 else 1)
+
+
+# ----- the depth mode in a water column (docs/stability.md, "Glides in a water column") ---------
+def fit_depth_mode(params: VehicleParams, glide: SteadyGlide, horizon: float, amplitude: float = 1.0,
+                   K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0), model: str = "mujoco", dt: float = 1e-3) -> dict:
+    """The depth mode's rate [1/s] measured from two runs from the glide plus and minus
+    ``amplitude`` [m] of depth along its eigenvector (:func:`mode_start`): d+(t), d-(t) the
+    hull origin's depths, delta(t) = (d+ - d-) / 2 (odd in the amplitude: its error is
+    O(amplitude^2)), and rate(T) = ln(delta(T) / delta(0)) / T at T = horizon / 2 and horizon.
+
+    A glide in a column is not an equilibrium (it sinks or rises through the column, so its
+    linearization drifts along its path), so rate(T) = lambda + lambda-dot T / 2 + O(T^2): the
+    Richardson step 2 rate(T/2) - rate(T) ("extrapolated") removes the drift. Returns {"rate_half",
+    "rate", "extrapolated", "eigenvalue"}. ValueError without a depth mode."""
+    stab = glide_stability(params, glide, K, D)
+    if stab.depth_mode is None or stab.depth_mode.size != 1:
+        raise ValueError("fit_depth_mode needs a real depth mode (a glide in a water column whose buoyancy "
+                         "changes with the depth)")
+    lam = complex(stab.depth_mode[0]).real
+    arrays = params.arrays()
+    y0 = state_to_case2(glide.state(), arrays)
+    dy = state_to_case2(mode_start(params, glide, lam, amplitude, K, D), arrays) - y0
+    t = np.array([0.0, 0.5 * float(horizon), float(horizon)])
+    depths = [-simulate_glide(params, glide, case2_to_state(y0 + sign * dy, arrays), t, K, D, model=model,
+                              dt=dt).position[:, 2] for sign in (1.0, -1.0)]
+    delta = 0.5 * (depths[0] - depths[1])
+    half, full = (float(np.log(delta[i] / delta[0]) / t[i]) for i in (1, 2))
+    return {"rate_half": half, "rate": full, "extrapolated": 2.0 * half - full, "eigenvalue": lam}
+
+
+def quasi_static_depth_rate(params: VehicleParams, glide: SteadyGlide, K, delta: float = 1.0) -> float:
+    """dW/dz [1/s] along the steady glides of the glide's controls at depths d +- ``delta`` [m]:
+    W the vertical velocity (up, world), the engine at the glide's volume, the mass at rest where
+    the law u_glide - K (r - r_p) holds it. Each is a root solve (scipy.optimize.root from the
+    glide) of the reference field's five vertical-plane balances (pitch moment, the hull's and the
+    mass's momenta along e1 and e3) for (v1, v3, pitch, r1, r3): no Jacobian, no eigenvalues. The
+    depth mode's eigenvalue is this rate up to the singular-perturbation correction, relative
+    O(|lambda| / |the other longitudinal modes|) (docs/stability.md). ValueError if a solve fails."""
+    from scipy.optimize import root
+
+    from movingmass.analysis.glide import glide_quaternion
+    from movingmass.reference.equations import case2_rhs
+    _check(params, glide)
+    arrays = params.arrays()
+    control = glide_control(glide, K)
+    x0 = np.array([glide.velocity[0], glide.velocity[2], glide.pitch, glide.mass_position[0], glide.mass_position[2]])
+    rows = [8, 10, 12, 16, 18]   # Pi_2, P_1, P_3, P_mbar,1, P_mbar,3 of the full Case 2 state
+
+    def state(x, depth):
+        return State(np.array([0.0, 0.0, -depth]), glide_quaternion(x[2]), np.zeros(3), np.array([x[0], 0.0, x[1]]),
+                     np.array([x[3], 0.0, x[4]]), np.zeros(3), glide.engine_volume)
+
+    def rise(depth):
+        fun = lambda x: case2_rhs(0.0, state_to_case2(state(x, depth), arrays), arrays, control)[rows]  # noqa: E731
+        sol = root(fun, x0, method="hybr", options={"xtol": 1e-14})
+        if np.abs(fun(sol.x)).max() > 1e-10:   # N, N m: round-off of ~100 N terms is 1e-14
+            raise ValueError(f"quasi_static_depth_rate: no steady glide of these controls at {depth:g} m ({sol.message})")
+        s = state(sol.x, depth)
+        return float((quat_to_mat(s.quaternion) @ s.velocity)[2])
+
+    return float(-(rise(glide.depth + delta) - rise(glide.depth - delta)) / (2.0 * delta))
+
+
+def neutral_float(params: VehicleParams, depth: float, mass_z: float) -> SteadyGlide:
+    """The vehicle at rest, level (pitch 0), the mass at (0, 0, mass_z) [m] held by u = -mbar g
+    Gamma, the engine at the volume that makes it neutral (m0 = 0) at ``depth`` [m]: an exact
+    equilibrium of the column (a SteadyGlide of speed 0). ValueError if that volume is outside
+    the engine's stroke (or there is no engine)."""
+    from movingmass.analysis.glide import buoyancy_at, check_depth
+    depth = check_depth(depth)
+    base, rho_e = buoyancy_at(params, depth)
+    dv = base / rho_e
+    engine = params.buoyancy_engine
+    lo, hi = engine.volume_range if engine is not None else (0.0, 0.0)
+    if not lo <= dv <= hi:
+        raise ValueError(f"neutral buoyancy at {depth:g} m needs the engine at {dv:.6g} m^3, outside its stroke "
+                         f"[{lo:.6g}, {hi:.6g}] m^3")
+    gamma = np.array([0.0, 0.0, 1.0])
+    return SteadyGlide(0.0, 0.0, 0.0, 0.0, 0.0, float(dv), np.array([0.0, 0.0, float(mass_z)]), np.zeros(3),
+                       -params.moving_mass * params.gravity * gamma, float(depth))
+
+
+def float_heave_eigenvalues(params: VehicleParams, float_: SteadyGlide, K3: float, D3: float) -> np.ndarray:
+    """The closed form (4,) [1/s] of the heave of :func:`neutral_float` (docs/stability.md): the hull
+    (m_h = m_b + Theta_33, linear damping c = D_lin,v3) and the mass mbar joined by the law's
+    spring K3 and damper D3 along e3 (vertical), the hull's buoyancy stiffness k_b = g dB/dd,
+
+        (m_h s^2 + (c + D3) s + K3 + k_b)(mbar s^2 + D3 s + K3) - (D3 s + K3)^2 = 0,
+
+    B(d) = rho(d_B) V0 (1 - eps p(d_B)) + rho(d_e) dV; rho and d rho/dd from the profile's table
+    (np.interp and the segment's slope), p = g integral_0^d rho by quadrature: none of
+    movingmass.reference.ocean. Stiff mass (K3 -> inf): s^2 = -k_b / (m_h + mbar). ValueError
+    for a vehicle with lift/drag (singular at rest) or off the e3 axis (heave then couples)."""
+    from scipy.integrate import quad
+    if params.lift_drag is not None:
+        raise ValueError("float_heave_eigenvalues: a vehicle without lift_drag (its linearization at rest is singular)")
+    engine = params.buoyancy_engine
+    r_e = np.zeros(3) if engine is None else np.asarray(engine.position, dtype=float)
+    off = [np.asarray(params.hull_centre)[:2], r_e[:2], np.asarray(params.hull_cg)[:2], float_.mass_position[:2],
+           params.theta[5, :5], params.theta[:5, 5]]
+    if any(np.any(x) for x in off) or float_.speed != 0 or float_.pitch != 0:
+        raise ValueError("float_heave_eigenvalues needs a level float at rest with the centre of buoyancy, the engine, "
+                         "the CG and the mass on e3 and no added-mass coupling of heave")
+    g = params.gravity
+    table = None if params.density_profile is None else np.asarray(params.density_profile, dtype=float)
+
+    def rho(d):
+        return params.fluid_density if table is None else float(np.interp(d, table[:, 0], table[:, 1]))
+
+    def slope(d):
+        if table is None or d <= table[0, 0] or d >= table[-1, 0]:
+            return 0.0
+        k = int(np.searchsorted(table[:, 0], d)) - 1
+        return float((table[k + 1, 1] - table[k, 1]) / (table[k + 1, 0] - table[k, 0]))
+
+    def pressure(d):
+        pts = None if table is None else [x for x in table[:, 0] if min(0, d) < x < max(0, d)] or None
+        return g * quad(rho, 0.0, d, points=pts, epsabs=1e-12, epsrel=1e-13)[0]
+
+    eps, v0, dv = params.compressibility, params.displaced_volume, float_.engine_volume
+    d_b = float_.depth + float(params.hull_centre[2])
+    d_e = float_.depth + float(r_e[2])
+    dbdd = (v0 * (slope(d_b) * (1 - eps * pressure(d_b)) - rho(d_b) * eps * g * rho(d_b)) + slope(d_e) * dv)
+    kb = g * dbdd
+    mh, mbar = params.hull_mass + params.theta[5, 5], params.moving_mass
+    c = 0.0 if params.damping is None else float(np.asarray(params.damping.linear)[5])
+    P = np.polynomial.polynomial
+    poly = P.polysub(P.polymul([K3 + kb, c + D3, mh], [K3, D3, mbar]), P.polymul([K3, D3], [K3, D3]))
+    return _sorted(P.polyroots(poly).astype(complex))
 
 
 def nearby_start(glide: SteadyGlide, pitch: float = 0.0, speed_ratio: float = 1.0, mass_offset=(0.0, 0.0, 0.0),

@@ -1,0 +1,189 @@
+"""Stability of glides in a water column (docs/stability.md, "Glides in a water column"): where
+the buoyancy depends on the depth, the linearization keeps the depth as a state and gains one
+mode; checked against the closed-form heave of a neutral float, the quasi-static rate of the
+steady glides at neighbouring depths, MuJoCo's own linearization (the plugin's column) and runs
+of both models."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from movingmass.analysis.glide import steady_glide
+from movingmass.analysis.glide_stability import (
+    depth_coupled,
+    fit_depth_mode,
+    float_heave_eigenvalues,
+    glide_stability,
+    mujoco_linearization,
+    neutral_float,
+    quasi_static_depth_rate,
+)
+from movingmass.cli import main
+from movingmass.params import Damping
+from movingmass.scenario import load_scenario
+
+SCENARIO = Path(__file__).resolve().parents[1] / "renders" / "scenarios" / "rogue_glide.json"
+SC = load_scenario(SCENARIO)
+ROGUE, K, D = SC.vehicle, SC.controller.K, SC.controller.D
+# A stably stratified column (0.1 kg/m^3 per m, N = 0.031 rad/s) and a glider-like hull (3e-9 1/Pa).
+PROFILE = [[0.0, 1000.0], [100.0, 1010.0]]
+EPS = 3e-9
+COLUMN = ROGUE.with_(density_profile=PROFILE, compressibility=EPS)
+DEPTH = 20.0
+
+
+def _errors(ref, other):
+    """|other - ref| of the closest distinct eigenvalues of ``other`` to each of ``ref`` (fewer allowed)."""
+    rows, cols = linear_sum_assignment(np.abs(ref[:, None] - other[None, :]))
+    return np.abs(other[cols[np.argsort(rows)]] - ref)
+
+
+@pytest.fixture(scope="module")
+def g30():
+    return steady_glide(COLUMN, np.radians(-30.0), 0.30, 0.04, depth=DEPTH)
+
+
+def test_a_column_without_a_depth_effect_keeps_every_eigenvalue_bit_for_bit():
+    # A constant-density table with an incompressible hull, or the held end beyond the table:
+    # the buoyancy does not change with the depth, the depth's column of the Jacobian is exactly
+    # zero, and the 14 modes must be those without a column, to the bit.
+    base = glide_stability(ROGUE, steady_glide(ROGUE, np.radians(-30.0), 0.30, 0.04), K, D)
+    assert not base.depth_state and base.depth_mode is None and base.eigenvalues.size == 14
+    for profile, depth in (([[0.0, 1000.0], [100.0, 1000.0]], DEPTH), ([[0.0, 990.0], [10.0, 1000.0]], 50.0)):
+        p = ROGUE.with_(density_profile=profile)
+        g = steady_glide(p, np.radians(-30.0), 0.30, 0.04, depth=depth)
+        s = glide_stability(p, g, K, D)
+        assert not depth_coupled(p, g, K, D) and not s.depth_state and s.depth_mode is None
+        np.testing.assert_array_equal(s.eigenvalues, base.eigenvalues)
+        assert s.to_dict()["depth_mode_eigenvalues"] is None and s.to_dict()["depth_state"] is False
+
+
+# ----- the neutral float: a closed form -------------------------------------------------------------
+@pytest.mark.parametrize("profile, eps, damping", [
+    (PROFILE, EPS, 0.0),            # stratification beats the hull's compressibility: an oscillation
+    (PROFILE, EPS, 0.2),            # with linear heave damping: a damped one (zeta 0.25)
+    (None, EPS, 0.0),               # uniform water, a compressible hull: it runs (one real root > 0)
+], ids=["stratified", "damped", "compressible"])
+def test_float_heave_is_the_closed_form(profile, eps, damping):
+    # At rest, level, neutral at 20 m, the heave (hull + added mass, and the mass on the law's
+    # spring K3 and damper D3) decouples: its four roots are the quartic of
+    # float_heave_eigenvalues (the profile by np.interp and quadrature, not reference/ocean).
+    # The Jacobian's error is its own estimate (tolerance: central differences at two steps,
+    # 2.3e-7 1/s here: round-off ~1e-16 x 110 N / 1e-7 m on a buoyancy stiffness k_b of 6.8e-3
+    # N/m, 1.6e-5 of omega^2, 1.3e-7 1/s of omega = 0.0167 rad/s).
+    lin = None if damping == 0 else Damping(linear=np.array([0, 0, 0, 0, 0, damping]), quadratic=np.zeros(6))
+    p = ROGUE.with_(density_profile=profile, compressibility=eps, lift_drag=None, damping=lin)
+    fl = neutral_float(p, DEPTH, 0.04)
+    s = glide_stability(p, fl, K, D)
+    closed = float_heave_eigenvalues(p, fl, K[2], D[2])
+    assert s.depth_state and s.eigenvalues.size == 15 and s.longitudinal.size == 9
+    err = _errors(closed, s.longitudinal)
+    assert err.max() <= s.tolerance, (err, s.tolerance)
+    heave = closed[np.argsort(np.abs(closed))[:2]]              # the slow pair (the mass spring is fast)
+    assert np.max(_errors(heave, s.depth_mode)) <= s.tolerance
+    if profile is None:                                         # B(d) falls with depth: a divergence
+        assert np.all(s.depth_mode.imag == 0) and s.depth_mode.real.max() > 1e-3 and not s.stable
+    elif damping == 0:
+        assert abs(s.depth_mode[0].real) <= s.tolerance and s.depth_mode[0].imag > 0.01
+    else:
+        assert s.depth_mode[0].real < -10 * s.tolerance
+    # The stiff-mass limit of the quartic is N^2-like: omega^2 = g dB/dd / (m_h + mbar); the
+    # law's spring moves it by ~ omega^2 mbar / K3 relative (1e-6), the Jacobian by 1.6e-5.
+    if profile is not None and damping == 0:
+        kb_over_m = (s.depth_mode[0].imag ** 2)
+        rho, pressure = 1002.0, 9.81 * (1000.0 * DEPTH + 0.1 * DEPTH ** 2 / 2)
+        dbdd = p.displaced_volume * (0.1 * (1 - EPS * pressure) - EPS * 9.81 * rho ** 2) + 0.1 * fl.engine_volume
+        stiff = 9.81 * dbdd / (p.hull_mass + p.theta[5, 5] + p.moving_mass)
+        assert abs(kb_over_m / stiff - 1) < 1e-4, kb_over_m / stiff - 1
+
+
+# ----- glides ------------------------------------------------------------------------------------------
+def test_depth_mode_of_a_glide_is_the_quasi_static_rate(g30):
+    # lambda = -c (A - lambda)^-1 b exactly (J = [[A, b], [c, 0]], the depth last); the steady
+    # glides of the same controls at d +- 1 m give -c A^-1 b = dW/dz (root solves, no Jacobian).
+    # They differ by lambda c (A - lambda)^-1 A^-1 b, relative |lambda| / |lambda_k| per
+    # longitudinal mode k when the modes' shares do not cancel: twice that bound. And it is
+    # second order: the column weakened 10 times moves the relative difference 10 times less.
+    s = glide_stability(COLUMN, g30, K, D)
+    assert s.depth_state and s.eigenvalues.size == 15 and s.depth_mode.size == 1
+    lam = s.depth_mode[0].real
+    others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12]).min()
+    qs = quasi_static_depth_rate(COLUMN, g30, K)
+    rel = abs(qs / lam - 1)
+    assert rel <= 2 * abs(lam) / others, (lam, qs)
+    weak = ROGUE.with_(density_profile=[[0.0, 1000.0], [100.0, 1001.0]], compressibility=EPS / 10)
+    gw = steady_glide(weak, np.radians(-30.0), 0.30, 0.04, depth=DEPTH)
+    lw = glide_stability(weak, gw, K, D).depth_mode[0].real
+    rel_w = abs(quasi_static_depth_rate(weak, gw, K) / lw - 1)
+    assert 8 < rel / rel_w < 12 and 8 < lam / lw < 12
+    # The phugoid is still the slowest pair of the other eight (not the depth mode).
+    assert s.phugoid_period_s == pytest.approx(17.1, abs=0.1)
+
+
+def test_depth_mode_sign_is_stratification_against_compressibility():
+    # dB/dd = V0 (rho' (1 - eps p) - eps g rho^2) + rho' dV: positive (denser water wins) is
+    # stable, negative (the hull loses more than the water gains) unstable.
+    for profile, eps, sign in ((PROFILE, 0.0, -1), (None, EPS, 1), ([[0.0, 1000.0], [100.0, 1001.0]], EPS, 1)):
+        p = ROGUE.with_(density_profile=profile, compressibility=eps)
+        s = glide_stability(p, steady_glide(p, np.radians(-30.0), 0.30, 0.04, depth=DEPTH), K, D)
+        assert np.sign(s.depth_mode[0].real) == sign and abs(s.depth_mode[0].real) > 1e3 * s.tolerance
+        assert s.stable == (sign < 0)
+        if sign > 0:
+            assert s.least_stable == s.depth_mode[0] and s.least_stable_kind == "longitudinal"
+
+
+@pytest.mark.parametrize("gains", [(K, D), ((0.0,) * 3, (0.0,) * 3)], ids=["held", "constant force"])
+def test_mujoco_linearization_keeps_the_depth(g30, gains):
+    # MuJoCo's plugin evaluates the column itself (mjplugin): its 15 eigenvalues (the height kept,
+    # x and y and the heading removed) equal the reference's to the bound of
+    # tests/test_glide_stability.py (1e-6 1/s), and the depth mode to 1e-3 of itself (2.8e-8 1/s
+    # measured; without the depth state it would be missing, and the quasi-static rate of a mass
+    # held rigidly, 23 % off, is the nearest wrong answer).
+    s = glide_stability(COLUMN, g30, *gains)
+    lin = mujoco_linearization(COLUMN, g30, *gains)
+    assert lin.eigenvalues.size == 15
+    err = _errors(s.eigenvalues, lin.eigenvalues)
+    keep = np.abs(s.eigenvalues) > s.tolerance
+    assert err[keep].max() < 1e-6, err
+    lam = s.depth_mode[0]
+    assert np.min(np.abs(lin.eigenvalues - lam)) < 1e-3 * abs(lam)
+
+
+@pytest.mark.parametrize("model", ["mujoco", pytest.param("reference", marks=pytest.mark.slow)])
+def test_runs_separate_at_the_depth_mode_rate(g30, model):
+    # Two runs from the glide +- 1 m of depth along the mode: their half-difference follows
+    # e^(lambda t) with an O(amplitude^2) error (odd in the amplitude). The glide sinks 3 m in
+    # 20 s through the column, so the rate drifts linearly with the horizon (measured: -1.06e-3
+    # and -2.36e-3 relative at 10 and 20 s); the Richardson step removes that, leaving the
+    # eigenvector's own drift, of the size of the quasi-static correction: within
+    # 2 |lambda|^2 / min |lambda_k| (2.3e-7 1/s; measured 9.4e-8).
+    s = glide_stability(COLUMN, g30, K, D)
+    lam = s.depth_mode[0].real
+    others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12]).min()
+    fit = fit_depth_mode(COLUMN, g30, 20.0, 1.0, K, D, model=model)
+    assert fit["eigenvalue"] == lam
+    drift_half, drift = fit["rate_half"] - lam, fit["rate"] - lam
+    assert 1.8 < drift / drift_half < 2.6 and abs(drift) < 0.01 * abs(lam)
+    assert abs(fit["extrapolated"] - lam) <= 2 * lam ** 2 / others, fit
+
+
+# ----- the command -------------------------------------------------------------------------------------
+def test_command_reports_the_depth_state(capsys, tmp_path):
+    raw = json.loads(SCENARIO.read_text())
+    raw["environment"]["density_profile"] = PROFILE
+    raw["vehicle"]["compressibility"] = EPS
+    path = tmp_path / "column.json"
+    path.write_text(json.dumps(raw))
+    args = ["glide", "--scenario", str(path), "--glide-angle", "-30", "--speed", "0.3", "--stability", "--json"]
+    assert main(args + ["--depth", str(DEPTH)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    s = glide_stability(COLUMN, steady_glide(COLUMN, np.radians(-30.0), 0.30, 0.04, depth=DEPTH), K, D)
+    assert d["depth"] == DEPTH and d["depth_state"] is True and len(d["eigenvalues"]) == 15
+    np.testing.assert_allclose([complex(*z) for z in d["depth_mode_eigenvalues"]], s.depth_mode, rtol=1e-6)
+    assert main(["glide", "--scenario", str(SCENARIO), "--glide-angle", "-30", "--speed", "0.3", "--stability",
+                 "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["depth_state"] is False and d["depth_mode_eigenvalues"] is None and len(d["eigenvalues"]) == 14
