@@ -13,6 +13,9 @@ from scipy.optimize import linear_sum_assignment
 
 from movingmass.analysis.glide import steady_glide
 from movingmass.analysis.glide_stability import (
+    DOC_COLUMN_DEPTH,
+    DOC_COLUMN_EPS,
+    DOC_COLUMN_PROFILE,
     depth_coupled,
     fit_depth_mode,
     float_heave_eigenvalues,
@@ -28,11 +31,12 @@ from movingmass.scenario import load_scenario
 SCENARIO = Path(__file__).resolve().parents[1] / "renders" / "scenarios" / "rogue_glide.json"
 SC = load_scenario(SCENARIO)
 ROGUE, K, D = SC.vehicle, SC.controller.K, SC.controller.D
-# A stably stratified column (0.1 kg/m^3 per m, N = 0.031 rad/s) and a glider-like hull (3e-9 1/Pa).
-PROFILE = [[0.0, 1000.0], [100.0, 1010.0]]
-EPS = 3e-9
+# docs/stability.md's column: stably stratified (0.1 kg/m^3 per m, N = 0.031 rad/s), a glider-like
+# hull (3e-9 1/Pa), at 20 m.
+PROFILE = [list(row) for row in DOC_COLUMN_PROFILE]
+EPS = DOC_COLUMN_EPS
 COLUMN = ROGUE.with_(density_profile=PROFILE, compressibility=EPS)
-DEPTH = 20.0
+DEPTH = DOC_COLUMN_DEPTH
 
 
 def _errors(ref, other):

@@ -530,7 +530,8 @@ def quasi_static_depth_rate(params: VehicleParams, glide: SteadyGlide, K, delta:
         fun = lambda x: case2_rhs(0.0, state_to_case2(state(x, depth), arrays), arrays, control)[rows]  # noqa: E731
         sol = root(fun, x0, method="hybr", options={"xtol": 1e-14})
         if np.abs(fun(sol.x)).max() > 1e-10:   # N, N m: round-off of ~100 N terms is 1e-14
-            raise ValueError(f"quasi_static_depth_rate: no steady glide of these controls at {depth:g} m ({sol.message})")
+            raise ValueError(f"quasi_static_depth_rate: no steady glide of these controls at {depth:g} m "
+                             f"({sol.message})")
         s = state(sol.x, depth)
         return float((quat_to_mat(s.quaternion) @ s.velocity)[2])
 
@@ -807,14 +808,76 @@ def doc_numbers(params: VehicleParams, K, D, progress=None) -> dict:
             "fits": _doc_fits(params, modes, K, D, bar_), "convergence": _doc_convergence(params, rows, K, D, bar_)}
 
 
+# ----- the numbers of docs/stability.md ("Glides in a water column") --------------------------------
+# The example column: stably stratified, 0.1 kg/m^3 per m (N = 0.031 rad/s), and a glider-like
+# hull compressibility (sea water's own is 4.4e-10 1/Pa); the glides and the float at 20 m.
+DOC_COLUMN_PROFILE = ((0.0, 1000.0), (100.0, 1010.0))
+DOC_COLUMN_EPS = 3e-9
+DOC_COLUMN_DEPTH = 20.0
+_DOC_COLUMN_ANGLES = (-30.0, -45.0, 30.0)
+_DOC_COLUMN_VARIANTS = (("stratified, compressible", DOC_COLUMN_PROFILE, DOC_COLUMN_EPS),
+                        ("stratified, incompressible", DOC_COLUMN_PROFILE, 0.0),
+                        ("uniform, compressible", None, DOC_COLUMN_EPS),
+                        ("weakly stratified, compressible", ((0.0, 1000.0), (100.0, 1001.0)), DOC_COLUMN_EPS))
+
+
+def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
+    """Everything docs/stability.md's "Glides in a water column" states, measured now: per column
+    and glide, the depth mode against the quasi-static rate, MuJoCo's linearization and runs;
+    the neutral float against its closed form."""
+    bar_ = meter(progress)
+    bar_.reset(total=len(_DOC_COLUMN_VARIANTS) * len(_DOC_COLUMN_ANGLES) + 3)
+    glides = []
+    for name, profile, eps in _DOC_COLUMN_VARIANTS:
+        p = params.with_(density_profile=None if profile is None else [list(r) for r in profile], compressibility=eps)
+        for xi in _DOC_COLUMN_ANGLES:
+            g = steady_glide(p, np.radians(xi), DOC_SPEED, DOC_MASS_Z, depth=DOC_COLUMN_DEPTH)
+            s = glide_stability(p, g, K, D)
+            lam = complex(s.depth_mode[0]).real
+            others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12]).min()
+            lin = mujoco_linearization(p, g, K, D)
+            fit = fit_depth_mode(p, g, 20.0, 1.0, K, D) if name.startswith("stratified, c") else None
+            glides.append({"column": name, "glide_angle_deg": xi, "depth_mode": lam, "stable": s.stable,
+                           "tolerance": s.tolerance, "quasi_static": quasi_static_depth_rate(p, g, K),
+                           "correction_bound": 2 * lam ** 2 / others, "phugoid_period_s": s.phugoid_period_s,
+                           "mujoco": float(lin.eigenvalues[np.argmin(np.abs(lin.eigenvalues - lam))].real),
+                           "mujoco_max_error": float(np.abs(lin.eigenvalues[match_eigenvalues(s.eigenvalues,
+                                                            lin.eigenvalues)] - s.eigenvalues).max()),
+                           "runs": fit})
+            bar_.update()
+    floats = []
+    f = params.with_(density_profile=[list(r) for r in DOC_COLUMN_PROFILE], compressibility=DOC_COLUMN_EPS,
+                     lift_drag=None)
+    for name, p in (("stratified", f), ("stratified, damped 0.2 N s/m in heave",
+                                          f.with_(damping={"linear": [0, 0, 0, 0, 0, 0.2], "quadratic": [0] * 6})),
+                    ("uniform, compressible", f.with_(density_profile=None))):
+        fl = neutral_float(p, DOC_COLUMN_DEPTH, DOC_MASS_Z)
+        s = glide_stability(p, fl, K, D)
+        closed = float_heave_eigenvalues(p, fl, K[2], D[2])
+        heave = closed[np.argsort(np.abs(closed))[:2]]
+        floats.append({"column": name, "depth_mode": [[z.real, z.imag] for z in s.depth_mode],
+                       "closed_form_heave": [[z.real, z.imag] for z in heave], "tolerance": s.tolerance,
+                       "max_error": float(max(np.abs(s.longitudinal - z).min() for z in closed))})
+        bar_.update()
+    return {"glides": glides, "floats": floats}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m movingmass.analysis.glide_stability",
-                                     description="Numbers of docs/glider.md, 'Stability of glides'")
+                                     description="Numbers of docs/glider.md, 'Stability of glides' (and with "
+                                                 "--water-column, of docs/stability.md, 'Glides in a water column')")
     parser.add_argument("--scenario", default="renders/scenarios/rogue_glide.json",
                         help="scenario whose vehicle and controller gains (K, D) are used")
+    parser.add_argument("--water-column", action="store_true",
+                        help="the numbers of docs/stability.md, 'Glides in a water column'")
     args = parser.parse_args(argv)
     from movingmass.scenario import load_scenario
     sc = load_scenario(args.scenario)
+    if args.water_column:
+        with bar("glides in a water column") as meter_:
+            out = doc_column_numbers(sc.vehicle, sc.controller.K, sc.controller.D, progress=meter_)
+        print(json.dumps(out, indent=2, default=float))
+        return 0
     with bar("glide stability") as meter_:
         out = doc_numbers(sc.vehicle, sc.controller.K, sc.controller.D, progress=meter_)
     print(out.pop("table"))

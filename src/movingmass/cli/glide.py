@@ -28,7 +28,10 @@ nothing.
 mass held about the glide by the scenario controller's gains, u = u_glide - K (r - r_p) - D r-dot:
 eigenvalues ([re, im] pairs [1/s], least stable first), stable, phugoid_period_s (null when the
 phugoid is overdamped), phugoid_damping_ratio, phugoid_eigenvalues, least_stable_mode,
-eigenvalue_tolerance and stability_gains (glides only: not with --mass-position).
+eigenvalue_tolerance and stability_gains (glides only: not with --mass-position); depth_state and
+depth_mode_eigenvalues: in a water column whose buoyancy changes with depth the depth is a state
+of the linearization, with one mode more (docs/stability.md, "Glides in a water column"; else
+false and null).
 
 Angles follow docs/glider.md: a dive has a negative glide angle and pitch. R3 (r_p3, the mass's
 offset along e3) defaults to the scenario's initial mass_position[2]. Bad input, or no steady
@@ -87,7 +90,8 @@ def register(sub) -> None:
                                                 "evaluated for the net buoyancy and the engine volume")
     p.add_argument("--stability", action="store_true",
                    help="add the glide's eigenvalues, stable, phugoid period and damping ratio (the mass "
-                        "held about the glide by the scenario controller's K and D)")
+                        "held about the glide by the scenario controller's K and D; in a water column the "
+                        "depth is a state: depth_mode_eigenvalues)")
     p.add_argument("--json", action="store_true", help="print a machine-readable result")
     p.set_defaults(func=run)
 
