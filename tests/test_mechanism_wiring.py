@@ -97,6 +97,21 @@ def test_check_model_holds_any_mechanism_to_its_engine_and_water_column():
         check_model(patched, params, hydro="plugin")
 
 
+def test_check_model_refuses_surfaces_the_mechanism_s_mjcf_lacks():
+    # build_model writes no params into a model read by its mechanism, so a surface that the
+    # one-mass vehicle gives (the reference would fly it) but the MJCF lacks is refused, not
+    # left out of the MuJoCo run.
+    from movingmass.analysis.seawing import SCENARIO
+    from movingmass.mujoco.model import MODELS_DIR
+    from movingmass.scenario import load_scenario
+    vehicle = load_scenario(SCENARIO).vehicle
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "seawing" / "seawing.xml"))
+    check_model(m, vehicle, hydro="plugin")
+    fin = vehicle.with_(surfaces=[{"name": "fin", "position": [-0.8, 0.0, 0.0], "K_L": 10.0}])
+    with pytest.raises(ValueError, match=r"vehicle.surfaces\[0\] \('fin'\) is not a surface body"):
+        check_model(m, fin, hydro="plugin")
+
+
 def test_setpoint_table_merges_schedules_exactly_and_refuses_names():
     mech = read_mechanism(_model())
     ids, times, values = mech.setpoint_table({"pitch_servo": [[0.0, 0.0], [1.0, 0.1], [3.0, -0.1]],

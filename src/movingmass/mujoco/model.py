@@ -685,7 +685,8 @@ def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
     total; a moving body's own inertia is its own, not the hull's), field by field; each moving
     body's centre of mass (at zero joint displacement) inside the hull box; the hull's ellipsoid
     geom at the centre of buoyancy; and the backend's carrier with every number of the hull's
-    hydrodynamics, the buoyancy engine and the water column included (as for today's vehicles)."""
+    hydrodynamics, the buoyancy engine and the water column included (as for today's vehicles);
+    params' surfaces must be the MJCF's (its template's own may be more)."""
     from movingmass.mujoco.mechanism import _pose_in_hull, find_hull, read_mechanism, vehicle_params
     h = find_hull(m, prefix)
     name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, h)
@@ -736,6 +737,9 @@ def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
         _close(f"actuator_ctrlrange {where} (buoyancy_engine.max_rate)", have.max_rate, engine.max_rate)
     _compare_hydro(description, HydroDescription.from_params(params, engine=description.engine if engine else ""),
                    f"hydrodynamics of {name!r} ({kind})", params)
+    # build_model writes no params into such a model: a surface the params give and the MJCF
+    # lacks would be flown by the reference only
+    _check_surfaces(m, params, prefix, h)
 
 
 def _check_engine(m, params: VehicleParams, prefix: str, body: int) -> str:
