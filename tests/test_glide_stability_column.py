@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from movingmass.analysis.glide import steady_glide
+from movingmass.analysis.glide import spiral_eigenvalues, steady_glide, steady_spiral
 from movingmass.analysis.glide_stability import (
     DOC_COLUMN_DEPTH,
     DOC_COLUMN_EPS,
@@ -172,6 +172,27 @@ def test_runs_separate_at_the_depth_mode_rate(g30, model):
     drift_half, drift = fit["rate_half"] - lam, fit["rate"] - lam
     assert 1.8 < drift / drift_half < 2.6 and abs(drift) < 0.01 * abs(lam)
     assert abs(fit["extrapolated"] - lam) <= 2 * lam ** 2 / others, fit
+
+
+def test_spiral_eigenvalues_keep_the_depth(g30):
+    # spiral_eigenvalues linearizes the reduced field (Gamma, not the quaternion; b_z-dot =
+    # -Gamma . v): at the spiral of the glide's controls (no turn) its 15 must be glide_stability's
+    # (the error estimate, 2e-8 1/s); a column without a depth effect gives the 14 of no column,
+    # bit for bit; a turning spiral has its own depth mode, near the glide's.
+    s = glide_stability(COLUMN, g30, K, D)
+    sp = steady_spiral(COLUMN, g30.mass_position, g30.engine_volume, DEPTH)
+    ev = spiral_eigenvalues(COLUMN, sp, K, D)
+    assert ev.size == 15 and np.max(_errors(s.eigenvalues, ev)) <= s.tolerance
+    flat = ROGUE.with_(density_profile=[[0.0, 1000.0], [100.0, 1000.0]])
+    g = steady_glide(ROGUE, np.radians(-30.0), 0.30, 0.04)
+    np.testing.assert_array_equal(spiral_eigenvalues(flat, steady_spiral(flat, g.mass_position, g.engine_volume,
+                                                                         DEPTH), K, D),
+                                  spiral_eigenvalues(ROGUE, steady_spiral(ROGUE, g.mass_position, g.engine_volume), K, D))
+    turn = steady_spiral(COLUMN, g30.mass_position + np.array([0.0, 0.005, 0.0]), g30.engine_volume, DEPTH)
+    assert np.isfinite(turn.turn_radius)
+    lam = spiral_eigenvalues(COLUMN, turn, K, D)
+    depth_mode = lam[np.argmin(np.abs(lam - s.depth_mode[0]))]
+    assert depth_mode.imag == 0 and abs(depth_mode / s.depth_mode[0] - 1) < 0.1
 
 
 # ----- the command -------------------------------------------------------------------------------------

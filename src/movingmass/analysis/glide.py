@@ -937,7 +937,10 @@ def spiral_eigenvalues(params: VehicleParams, spiral: SteadySpiral, K=(0.0, 0.0,
     :func:`movingmass.control.laws.hold_mass`, u = u_spiral - K (r - r_p) - D r-dot (K, D (3,) [N/m],
     [N s/m]); the engine holds its volume. Central differences of step ``step``; the structural
     zero of |Gamma| (a Casimir) is dropped. Sorted by decreasing real part (the first is the
-    least stable mode).
+    least stable mode). In a water column whose buoyancy changes with depth the height b_z
+    is a state too (b_z-dot = -Gamma . v), adding the depth mode (docs/stability.md, "Glides in a
+    water column"): 15 eigenvalues instead of 14; a column whose buoyancy does not change there
+    (the height's column exactly zero) gives the 14 of no column, bit for bit.
     """
     from movingmass.params import case2_inertia
     from movingmass.reference.equations import case2_reduced_rhs, reduced_of
@@ -946,18 +949,28 @@ def spiral_eigenvalues(params: VehicleParams, spiral: SteadySpiral, K=(0.0, 0.0,
     arrays = params.arrays()
     x0 = reduced_of(state_to_case2(spiral.state(), arrays))
     u0, r0 = np.asarray(spiral.control), np.asarray(spiral.mass_position)
+    height = np.float64(-spiral.depth) if arrays.has_ocean else None
 
     def f(x):
         r = x[9:12]
-        rdot = np.linalg.solve(case2_inertia(arrays, r), np.concatenate([x[:6], x[12:]]))[6:]
+        rdot = np.linalg.solve(case2_inertia(arrays, r), np.concatenate([x[:6], x[12:15]]))[6:]
         u = u0 - K * (r - r0) - D * rdot
-        return case2_reduced_rhs(x, arrays, u, np.float64(spiral.engine_volume))[0]
+        if x.size == 15:
+            return case2_reduced_rhs(x, arrays, u, np.float64(spiral.engine_volume), height)[0]
+        dx, _, v = case2_reduced_rhs(x[:15], arrays, u, np.float64(spiral.engine_volume), x[15])
+        return np.concatenate([dx, [-(x[6:9] @ v)]])   # b_z-dot = (R v)_z = -Gamma . v
 
-    jac = np.empty((15, 15))
-    for j in range(15):
-        e = np.zeros(15)
-        e[j] = step
-        jac[:, j] = (f(x0 + e) - f(x0 - e)) / (2 * step)
+    def jacobian(x):
+        jac = np.empty((x.size, x.size))
+        for j in range(x.size):
+            e = np.zeros(x.size)
+            e[j] = step
+            jac[:, j] = (f(x + e) - f(x - e)) / (2 * step)
+        return jac
+
+    jac = jacobian(x0) if height is None else jacobian(np.concatenate([x0, [height]]))
+    if jac.shape[0] == 16 and not np.any(jac[:15, 15]):   # the buoyancy does not change with depth here
+        jac = jac[:15, :15]
     ev = np.linalg.eigvals(jac)
     ev = np.delete(ev, np.argmin(np.abs(ev)))
     return ev[np.argsort(-ev.real, kind="stable")]

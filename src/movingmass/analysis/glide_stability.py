@@ -245,14 +245,16 @@ def _depth_mode(params, glide, K, D, step) -> np.ndarray:
     """The depth mode: the eigenvalues (decreasing real part) of C^T J C (glide_jacobian with the
     depth, C the bases of :func:`_structural_bases`) whose depth participation factor
     |(e_d . v_k)(w_k . e_d)| (right and left eigenvectors in the 17 coordinates, w_k . v_k = 1;
-    unit-free) exceeds _DEPTH_PARTICIPATION: one real mode for a glide, a pair for a float."""
+    unit-free) exceeds _DEPTH_PARTICIPATION (or is the largest): one real mode for a glide, a
+    pair for a float."""
     from scipy.linalg import eig
     jac = glide_jacobian(params, glide, K, D, step, depth=True)
     c = np.hstack(_structural_bases(glide, True))
     ev, left, right = eig(c.T @ jac @ c, left=True, right=True)
     v, w = c @ right, c @ left.conj()                      # columns: v_k, w_k (w_k^T J = lambda_k w_k^T)
     share = np.abs(v[0] * w[0] / np.sum(w * v, axis=0))
-    return _sorted(ev[share > _DEPTH_PARTICIPATION])
+    keep = (share > _DEPTH_PARTICIPATION) | (share == share.max())   # never none
+    return _sorted(ev[keep])
 
 
 def _without(ev: np.ndarray, modes: np.ndarray) -> np.ndarray:
