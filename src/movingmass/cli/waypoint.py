@@ -116,7 +116,11 @@ def _scene(task):
     import mujoco
     spec = build_spec(task.params, "none", scene=True, model=task.model_name)
     pts = np.vstack([np.zeros(2), task.waypoints])
-    lo, hi = pts.min(axis=0) - 2 * task.arrival_radius, pts.max(axis=0) + 2 * task.arrival_radius
+    # the frame: the route and a margin of two arrival radii, or a fifth of the route's size
+    # where that is more (a vehicle turning wide is carried past its corners: the Slocum up to
+    # 15 m beyond its 100 m legs); 6 m on ROGUE's 30 m legs either way
+    margin = max(2 * task.arrival_radius, float(np.abs(pts).max()) / 5)
+    lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
     centre, span = (lo + hi) / 2, float(np.max(hi - lo))
     # the overlay fills the frame's top left: the camera moves north and west (+x, +y) so that
     # the route sits below and right of it
