@@ -16,8 +16,11 @@ from movingmass.analysis.glide_stability import (
     DOC_COLUMN_DEPTH,
     DOC_COLUMN_EPS,
     DOC_COLUMN_PROFILE,
+    DOC_FLOAT_AMPLITUDES,
+    DOC_FLOAT_LATERAL_GAIN,
     depth_coupled,
     fit_depth_mode,
+    fit_float_heave,
     float_heave_eigenvalues,
     glide_stability,
     mujoco_linearization,
@@ -102,6 +105,28 @@ def test_float_heave_is_the_closed_form(profile, eps, damping):
         dbdd = p.displaced_volume * (0.1 * (1 - EPS * pressure) - EPS * 9.81 * rho ** 2) + 0.1 * fl.engine_volume
         stiff = 9.81 * dbdd / (p.hull_mass + p.theta[5, 5] + p.moving_mass)
         assert abs(kb_over_m / stiff - 1) < 1e-4, kb_over_m / stiff - 1
+
+
+def test_float_heave_in_mujoco_is_the_closed_form():
+    # MuJoCo (plugin, RK4 at 5 ms: phase error (omega dt)^4 ~ 1e-17) from the float 0.5 and 0.25 m
+    # high, everything else at rest: the depth oscillates at the heave pair (Prony's method on
+    # 20-400 s, after the mass spring's transient, -5.5 1/s, has gone). The nonlinearity (the
+    # column's B(d) is not linear) makes the fit's error O(a): halving a halves it, and the
+    # linear extrapolation to a = 0 leaves the O(a^2) remainder (< 5 % of the error at a/2). The
+    # Jacobian's pair is within its own error estimate of both. The lateral gains are raised to
+    # 1000 N/m, above mbar g / r_p3 = 490 N/m, so that the float's roll is stable (it is not
+    # excited here, but a run should not rest on an unstable mode staying at zero).
+    gains = (K[0], DOC_FLOAT_LATERAL_GAIN, DOC_FLOAT_LATERAL_GAIN)
+    p = COLUMN.with_(lift_drag=None)
+    fl = neutral_float(p, DEPTH, 0.04)
+    closed = float_heave_eigenvalues(p, fl, gains[2], D[2])
+    heave = closed[np.argmin(np.abs(closed - 0.0167j))]
+    fits = [fit_float_heave(p, fl, amp, heave, gains, D) for amp in DOC_FLOAT_AMPLITUDES]
+    e1, e2 = (abs(f - heave) for f in fits)
+    assert 1.9 < e1 / e2 < 2.1 and e1 < 1e-8, (e1, e2)
+    assert abs(2 * fits[1] - fits[0] - heave) < 0.05 * e2
+    s = glide_stability(p, fl, gains, D)
+    assert np.min(np.abs(s.depth_mode - heave)) <= s.tolerance
 
 
 # ----- glides ------------------------------------------------------------------------------------------

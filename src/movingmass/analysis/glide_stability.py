@@ -44,7 +44,7 @@ from movingmass.state import State, gravity_direction, pitch_from_gravity
 __all__ = ["GlideStability", "MujocoLinearization", "glide_stability", "mujoco_linearization",
            "glide_control", "simulate_glide", "mode_start", "fit_modes", "fit_mode", "match_eigenvalues",
            "glide_deviation", "nearby_start", "linear_bound", "depth_coupled", "fit_depth_mode",
-           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues"]
+           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues", "fit_float_heave"]
 
 # Jacobian coordinates (q, Pi, P, r, P_mbar) that the mirror y -> -y (world and body) keeps
 # (even: the vertical plane) or flips (odd: lateral). The attitude of pitch theta is
@@ -506,6 +506,22 @@ def fit_depth_mode(params: VehicleParams, glide: SteadyGlide, horizon: float, am
     return {"rate_half": half, "rate": full, "extrapolated": 2.0 * half - full, "eigenvalue": lam}
 
 
+def fit_float_heave(params: VehicleParams, float_: SteadyGlide, amplitude: float, near: complex, K=(0.0, 0.0, 0.0),
+                    D=(0.0, 0.0, 0.0), horizon: float = 400.0, settle: float = 20.0, dt: float = 5e-3,
+                    model: str = "mujoco") -> complex:
+    """The heave eigenvalue [1/s] measured from a run of :func:`neutral_float` started
+    ``amplitude`` [m] higher, everything else at rest: Prony's method (order 2) on its depth sampled
+    every 1 s over [settle, horizon] [s] (after the mass spring's transient), the root nearest
+    ``near``. ``model``, ``dt``: of :func:`simulate_glide`."""
+    t = np.arange(0.0, float(horizon), 1.0)
+    start = float_.state()
+    start = start._replace(position=start.position + np.array([0.0, 0.0, float(amplitude)]))
+    run = simulate_glide(params, float_, start, t, K, D, model=model, dt=dt)
+    keep = t >= settle
+    f = fit_modes(t[keep], run.position[keep, 2] + float_.depth, 2)
+    return complex(f[np.argmin(np.abs(f - near))])
+
+
 def quasi_static_depth_rate(params: VehicleParams, glide: SteadyGlide, K, delta: float = 1.0) -> float:
     """dW/dz [1/s] along the steady glides of the glide's controls at depths d +- ``delta`` [m]:
     W the vertical velocity (up, world), the engine at the glide's volume, the mass at rest where
@@ -817,6 +833,8 @@ DOC_COLUMN_PROFILE = ((0.0, 1000.0), (100.0, 1010.0))
 DOC_COLUMN_EPS = 3e-9
 DOC_COLUMN_DEPTH = 20.0
 _DOC_COLUMN_ANGLES = (-30.0, -45.0, 30.0)
+DOC_FLOAT_LATERAL_GAIN = 1000.0   # N/m: above mbar g / r_p3 = 490 N/m, so that the float's roll is stable
+DOC_FLOAT_AMPLITUDES = (0.5, 0.25)   # m
 _DOC_COLUMN_VARIANTS = (("stratified, compressible", DOC_COLUMN_PROFILE, DOC_COLUMN_EPS),
                         ("stratified, incompressible", DOC_COLUMN_PROFILE, 0.0),
                         ("uniform, compressible", None, DOC_COLUMN_EPS),
@@ -828,7 +846,7 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
     and glide, the depth mode against the quasi-static rate, MuJoCo's linearization and runs;
     the neutral float against its closed form."""
     bar_ = meter(progress)
-    bar_.reset(total=len(_DOC_COLUMN_VARIANTS) * len(_DOC_COLUMN_ANGLES) + 3)
+    bar_.reset(total=len(_DOC_COLUMN_VARIANTS) * len(_DOC_COLUMN_ANGLES) + 4)
     glides = []
     for name, profile, eps in _DOC_COLUMN_VARIANTS:
         p = params.with_(density_profile=None if profile is None else [list(r) for r in profile], compressibility=eps)
@@ -861,7 +879,21 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
                        "closed_form_heave": [[z.real, z.imag] for z in heave], "tolerance": s.tolerance,
                        "max_error": float(max(np.abs(s.longitudinal - z).min() for z in closed))})
         bar_.update()
-    return {"glides": glides, "floats": floats}
+    # MuJoCo runs of the stratified float, the lateral gains raised above mbar g / r_p3 (a stable roll)
+    gains = (K[0], DOC_FLOAT_LATERAL_GAIN, DOC_FLOAT_LATERAL_GAIN)
+    fl = neutral_float(f, DOC_COLUMN_DEPTH, DOC_MASS_Z)
+    closed = float_heave_eigenvalues(f, fl, gains[2], D[2])
+    slow = closed[np.argsort(np.abs(closed))[:2]]   # the heave pair (the mass spring is fast)
+    heave = complex(slow[np.argmax(slow.imag)])
+    runs = {"closed_form": [heave.real, heave.imag]}
+    for amp in DOC_FLOAT_AMPLITUDES:
+        z = fit_float_heave(f, fl, amp, heave, gains, D)
+        runs[f"mujoco_{amp:g}"] = [z.real, z.imag]
+        runs[f"mujoco_{amp:g}_error"] = abs(z - heave)
+    f1, f2 = (complex(*runs[f"mujoco_{a:g}"]) for a in DOC_FLOAT_AMPLITUDES)
+    runs["extrapolated_error"] = abs(2 * f2 - f1 - heave)
+    bar_.update()
+    return {"glides": glides, "floats": floats, "float_runs": runs}
 
 
 def main(argv=None) -> int:
