@@ -64,7 +64,8 @@ def test_static_pitch_relation_matches_the_full_equations():
     v = sc.vehicle
     r3 = float(sc.initial.mass_position[2])
     b0 = 0.75
-    rel = PitchRelation(M3=v.moving_mass * r3, M1_0=-v.moving_mass * INCH * b0, **_held(v))
+    # M3: the first moment below the CB of the battery and the hull's CG (2.97 mm, models/slocum)
+    rel = PitchRelation(M3=v.moving_mass * r3 + v.hull_mass * v.hull_cg[2], M1_0=-v.moving_mass * INCH * b0, **_held(v))
     thetas = np.radians([-26.0, -20.0, 22.0, 27.0])
     m0s = np.array([0.2, 0.15, -0.15, -0.2])
     battery, drive = [], []

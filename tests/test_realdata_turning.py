@@ -106,3 +106,33 @@ def test_fixture_flies_nearly_level(fixture_turns):
     rudder with the lateral slide held at zero: ~2.6 rad per rad, docs/tasks.md)."""
     for phase in ("dive", "climb"):
         assert abs(fixture_turns[phase]["roll_slope"]["slope"]) < 0.05, fixture_turns[phase]["roll_slope"]
+
+
+# comet's curvature per fin angle k [1/m per rad] and its bootstrap uncertainty, on the full record
+# (36 profiles; docs/realdata.md, "Turning on the rudder": the module's command on gliderflight's
+# files, which the repository does not ship), and its roll per rad of fin.
+COMET_K = {"dive": (0.1568, 0.0159), "climb": (0.2399, 0.0079)}
+
+
+def test_models_slocum_turns_as_comet_with_its_rudder_alone():
+    """models/slocum on the waypoint task's glides (26 deg, 0.3 m/s), the lateral slide held at
+    zero (BatteryPitchServo's default: a Slocum has no lateral battery), the rudder at 0.1 rad:
+    the curvature per fin angle -b / V within 2 of comet's uncertainties in both phases (what its
+    fin's effective area was calibrated on), the turn to port for a positive deflection in both
+    (before the hull's CG was calibrated below its CB the dive's turn reversed), and the hull
+    within 0.05 rad of level (comet: 0.003 and 0.011 rad at its largest fin)."""
+    from movingmass import tasks
+    from movingmass.control.glide import SawtoothPilot
+    from movingmass.control.pitch import BatteryPitchServo
+    from movingmass.scenario import slide_ranges_of
+    from movingmass.tasks import baselines
+
+    task = tasks.load("glider/waypoint", task_kwargs={"vehicle": "slocum"}).task
+    regs = SawtoothPilot(task.params, task.dive, task.climb, task.depth_top, task.depth_bottom).regulators
+    servo = BatteryPitchServo(task.params, slide_ranges_of(task.model_name, task.params)[0])
+    turns = baselines.rudder_turns(task, regs, servo, 0.1)
+    for phase, (k, sd) in COMET_K.items():
+        t = turns[phase]
+        assert t["gain"] < 0, (phase, t)
+        assert abs(-t["gain"] / task.dive.speed - k) < 2 * sd, (phase, t)
+        assert abs(t["roll"]) < 0.05, (phase, t)

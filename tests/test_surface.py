@@ -335,7 +335,9 @@ def test_the_slocum_rudder_turns_the_nose_to_port_for_a_positive_deflection():
     for delta in (0.1, -0.2):
         f = (_slocum_flight(m, delta, qvel).qfrc_passive[:6]
              - _slocum_flight(bare, delta, qvel).qfrc_passive[:6])
-        np.testing.assert_allclose(f[5], -0.72 * 18.76296723182926 * delta * 0.09, rtol=1e-12)
+        # K_L = 40.715639 kg/(m rad): the MJCF's, 1/2 rho0 S_r a_r on the effective area that
+        # comet's turns calibrate (models/slocum/README.md, "The rudder")
+        np.testing.assert_allclose(f[5], -0.72 * 40.715639 * delta * 0.09, rtol=1e-12)
         assert np.sign(f[5]) == -np.sign(delta)
 
 

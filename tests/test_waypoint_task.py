@@ -241,7 +241,7 @@ def sawtooth_of_route(seconds: float = 600.0) -> dict:
 def test_roll_and_rudder_pilots_fly_the_sawtooth_onto_the_band():
     """Both vehicles' pilots (600 s): after the first turns ROGUE within 1 cm of the band, the
     Slocum within 15 cm (its battery pitch servo pitches over within the battery's +-2.16 cm of
-    travel, models/slocum: 10.3 / 5.7 cm measured, docs/glider.md; the LQR's 5.6 / 2.8 cm drove
+    travel, models/slocum: 4.1 / 1.3 cm measured, docs/glider.md; the LQR's 5.6 / 2.8 cm drove
     the battery past that travel), the Slocum never slower than 0.15 m/s; each reaches the first
     waypoint."""
     m = sawtooth_of_route(600.0)
@@ -294,22 +294,24 @@ def test_pursuit_course_reaches_points_inside_the_turning_circle():
 @pytest.mark.slow
 def test_the_slocum_flies_its_own_route():
     """The Slocum (rudder) on its default route (tasks.glider.WAYPOINT_ROUTES, docs/tasks.md "Roll
-    against rudder"), seed 0: legs of about three of its turn radii R = U / r_max (U = V cos xi of
-    its glide, r_max its heading loop's hardest turn: 0.27 / 0.0080 = 34 m); the pursuit pilot
-    reaches all three waypoints within the episode (3000 s; flown in 1954 s), so never 50 m off a
-    leg (that ends the episode). The first leg has no corner: the crabbed pursuit holds it within
-    the 3 m arrival radius (1.5 m measured: the crab's residue, U being an average). After the
-    90 deg corner at (L, 0) the turn can carry it at most R off the second leg (an arc of radius
-    R from the corner, tangent to the first leg, is R from the second's line when it has turned
-    90 deg; the pursuit turns back sooner: 14.8 m measured). The depth stays within the reward's
-    band, 1 m beyond the switching depths 2 and 5 m (1.58-5.50 m measured: the first dive's and
-    climb's misses, before the learned lead)."""
+    against rudder"), seed 0: legs of at least 2.5 of its turn radii R = U / r_max (U = V cos xi
+    of its glide, r_max its heading loop's hardest turn: 0.27 / 0.0174 = 15.5 m; the route's
+    100 m were three radii of the 34 m the rudder gave before its calibration on comet's turns,
+    and are kept: 6.5 now), so that no waypoint lies inside the turning circle the corner before
+    it leaves; the pursuit pilot reaches all three waypoints within the episode (3000 s; flown in
+    1675 s), so never 50 m off a leg (that ends the episode). The first leg has no corner: the
+    crabbed pursuit holds it within the 3 m arrival radius (1.23 m measured: the crab's residue,
+    U being an average). After the 90 deg corner at (L, 0) the turn can carry it at most R off
+    the second leg (an arc of radius R from the corner, tangent to the first leg, is R from the
+    second's line when it has turned 90 deg; the pursuit turns back sooner: 7.5 m measured). The
+    depth stays within the reward's band, 1 m beyond the switching depths 2 and 5 m (1.72-5.31 m
+    measured: the first dive's and climb's misses, before the learned lead)."""
     env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "slocum", "random": 0})
     policy = baselines.make_policy("pilot", env)
     leg = glider.WAYPOINT_ROUTES["slocum"][0]
     g = env.task.dive
     radius = g.speed * np.cos(g.glide_angle) / policy.pilot.max_rate
-    assert 2.5 <= leg / radius <= 3.5, radius                 # the rule: about three turn radii
+    assert leg / radius >= 2.5, radius                        # the rule's lower end (docstring)
     t, states, _, _, obs = baselines.record_episode(env, policy)
     ct = np.array([o["cross_track"][0] for o in obs])
     depth = -states.position[:, 2]
@@ -343,6 +345,8 @@ def test_battery_pitch_servo_holds_the_glide_and_stays_in_its_travel():
         assert servo.setpoint(glide, far, np.zeros(3))[0] == pytest.approx(servo.travel[1])
     with pytest.raises(ValueError, match="travel"):
         BatteryPitchServo(task.params, (0.0, 0.001))
+    with pytest.raises(ValueError, match="k_phi"):
+        BatteryPitchServo(task.params, (-0.02, 0.02), k_phi=-0.01)
     with pytest.raises(ValueError, match="k_theta"):
         BatteryPitchServo(task.params, (-0.02, 0.02), k_theta=0.0)
 

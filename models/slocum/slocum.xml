@@ -70,14 +70,15 @@
     <!-- The rudder: Slocum's whole vertical tail fin turns (README.md, "The rudder"). Its
          force only (the hull's added inertia already holds the vehicle's); lift sideways:
          down_axis = e2. K_L = 1/2 rho0 S_r a_r, K_D = 1/2 rho0 S_r a_r^2 / (pi AR) with
-         S_r = 0.0224 m^2, AR = 1.143, a_r = 1.6686 /rad; K_D0 = 0 (its profile drag is in the
-         vehicle's C_d0). -->
+         AR = 1.143, a_r = 1.6686 /rad and the effective S_r = 2.17 x 0.0224 m^2 that comet's
+         turn rate against its fin angle calibrates (README.md, "The rudder"; docs/realdata.md,
+         "Turning on the rudder"); K_D0 = 0 (its profile drag is in the vehicle's C_d0). -->
     <plugin plugin="movingmass.surface">
       <instance name="rudder">
         <config key="forward_axis" value="1 0 0"/>
         <config key="down_axis" value="0 1 0"/>
-        <config key="K_L" value="18.76296723182926"/>
-        <config key="K_D" value="8.719859453848558"/>
+        <config key="K_L" value="40.715639"/>
+        <config key="K_D" value="18.922095"/>
       </instance>
     </plugin>
   </extension>
@@ -109,10 +110,12 @@
     <body name="hull" childclass="slocum">
       <freejoint name="hull"/>
       <plugin instance="hull_hydro"/>
-      <!-- Hull (all but the pitch battery) 61 kg, CG at the centre of buoyancy; inertia of a
+      <!-- Hull (all but the pitch battery) 61 kg, CG 2.97 mm below the centre of buoyancy (with
+           the battery at r_p3 = 0.03 m, the first moment M3 = 0.451 kg m that comet's static
+           pitch relation fits: README.md, "The scenario"); inertia of a
            uniform solid spheroid (0.75, 0.11, 0.11) m of 61 kg minus 1e-6 kg m^2 per axis (the
            battery body carries it). -->
-      <inertial pos="0 0 0" mass="61.0" diaginertia="0.295239 7.010119 7.010119"/>
+      <inertial pos="0 0 0.00297" mass="61.0" diaginertia="0.295239 7.010119 7.010119"/>
       <geom name="hull" class="hull" size="0.75 0.11 0.11"/>
       <!-- Swept wings at mid-hull; the vertical fin, which is the rudder, is body "rudder" below. -->
       <geom name="wing_port" class="wing" pos="-0.12 -0.3 0" size="0.06 0.2 0.004" euler="0 0 0.75"/>

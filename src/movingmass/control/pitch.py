@@ -9,10 +9,10 @@ point mass of the model:
 * the battery's set-point along e1 is the glide's trim plus a pitch correction,
   r_1* = r_p1(glide) + k_theta (theta - theta_d) + k_q q, clipped to the slide's travel less a
   margin (moving the battery forward pitches the nose down: a nose too high moves it forward);
-* the vertical slide is held at the glide's r_p3, and the lateral slide holds the hull level
-  (r_2* = r_p2 - k_phi phi - k_p p): held at zero, the rudder's roll moment banks the Slocum
-  hull (0.26 rad at 0.1 rad of rudder in the dive, 1.1 rad at 0.4) and its turn reverses
-  (docs/tasks.md, "Roll against rudder");
+* the vertical slide is held at the glide's r_p3, and the lateral one at the glide's r_p2 (a
+  Slocum has no lateral battery: its rudder turns it level, on its CG 6.4 mm below the CB,
+  docs/tasks.md "Roll against rudder"); with k_phi, k_p > 0 it levels the hull instead,
+  r_2* = r_p2 - k_phi phi - k_p p (the model needed that while its CG sat on the CB);
 * the force on the mass places it at r* as a critically damped second-order servo of natural
   frequency omega_n, over the weight it carries: u_int = -m g Gamma - m (omega_n^2 (r - r*) +
   2 zeta omega_n r-dot), clipped to the force limit;
@@ -71,20 +71,23 @@ class BatteryPitchServo:
 
     travel (2,) [m]: the battery's e1 slide range (the model's); margin [m] kept from its ends;
     k_theta [m/rad], k_q [m s/rad]: the pitch gains; k_phi [m/rad], k_p [m s/rad]: the roll
-    gains of the lateral slide; omega_n [1/s], zeta: the mass servo; tau_pump [s]: the pump's
-    approach to its volume. ValueError for a vehicle without an engine, an empty travel or a
-    non-positive gain.
+    gains of the lateral slide (default 0: held at the glide's r_p2, as a Slocum has no lateral
+    battery); omega_n [1/s], zeta: the mass servo; tau_pump [s]: the pump's approach to its
+    volume. ValueError for a vehicle without an engine, an empty travel, a non-positive gain or a
+    negative roll gain.
     """
 
     def __init__(self, params: VehicleParams, travel, margin: float = 1e-3, k_theta: float = 0.05,
-                 k_q: float = 0.5, k_phi: float = 0.02, k_p: float = 0.2, omega_n: float = 4.0,
+                 k_q: float = 0.5, k_phi: float = 0.0, k_p: float = 0.0, omega_n: float = 4.0,
                  zeta: float = 0.9, tau_pump: float = 4.0):
         _require_engine(params)
         lo, hi = (float(x) for x in np.asarray(travel, dtype=float).reshape(2))
         if not (np.isfinite(lo) and np.isfinite(hi) and hi - lo > 2 * margin >= 0):
             raise ValueError(f"travel must be a range wider than 2 x margin [m], got {travel!r}")
-        _check_gains({"k_theta": k_theta, "k_q": k_q, "k_phi": k_phi, "k_p": k_p,
-                      "omega_n": omega_n, "zeta": zeta, "tau_pump": tau_pump})
+        _check_gains({"k_theta": k_theta, "k_q": k_q, "omega_n": omega_n, "zeta": zeta, "tau_pump": tau_pump})
+        for name, v in (("k_phi", k_phi), ("k_p", k_p)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
         self.params, self._arrays = params, params.arrays()
         self.travel = (lo + margin, hi - margin)
         self.k_theta, self.k_q, self.k_phi, self.k_p = float(k_theta), float(k_q), float(k_phi), float(k_p)

@@ -24,10 +24,10 @@ autopilots"): in MuJoCo's z-up world (x, y) a compass angle a points along (cos 
 **Waypoints for a vehicle that turns wide** (:func:`pursuit_course`, the pilot's
 ``turn_margin``). The line of sight onto the leg flies a corner as a turn at the heading loop's
 largest rate r_max, on a radius R = U / r_max. ROGUE's R is 8.7 m; the Slocum's rudder gives
-0.0080 rad/s, R = 34 m, on 30 m legs. Switching to the next leg a turn radius ahead of the
-waypoint would round the corner: the arc tangent to both legs of a 90 deg corner passes
-R (sqrt(2) - 1) = 14 m from it, outside a 3 m arrival circle (for a 135 deg corner,
-R (1 / sin(22.5 deg) - 1) = 54 m). So the pilot steers for the waypoint itself (its bearing,
+0.0174 rad/s, R = 15.5 m. Switching to the next leg a turn radius ahead of the waypoint would
+round the corner: the arc tangent to both legs of a 90 deg corner passes R (sqrt(2) - 1) =
+6.4 m from it, outside a 3 m arrival circle (for a 135 deg corner, R (1 / sin(22.5 deg) - 1) =
+25 m). So the pilot steers for the waypoint itself (its bearing,
 crabbed into the current) and accounts for its turning circles: a point inside the turning
 circle on the side it lies (centre R to that side of the heading) cannot be reached by turning
 toward it (pure pursuit would orbit it for ever). Ahead, the pilot holds its heading until the

@@ -42,7 +42,7 @@ import numpy as np
 
 from movingmass.scenario import DEFAULT_GAMMA, default_scenario
 
-__all__ = ["POLICIES", "GLIDER_POLICIES", "WAYPOINT_POLICIES", "SawtoothLQRPolicy", "WaypointPolicy", "rudder_gains", "BatteryHeadingPolicy", "battery_heading_change", "PILOT_VEHICLES", "SEAWING_MAX_RATE", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "record_episode", "evaluate", "main"]
+__all__ = ["POLICIES", "GLIDER_POLICIES", "WAYPOINT_POLICIES", "SawtoothLQRPolicy", "WaypointPolicy", "rudder_gains", "rudder_turns", "BatteryHeadingPolicy", "battery_heading_change", "PILOT_VEHICLES", "SEAWING_MAX_RATE", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "record_episode", "evaluate", "main"]
 
 POLICIES = ("potential_shaping", "damping_injection", "random")
 GLIDER_POLICIES = ("lqr", "random")
@@ -216,9 +216,22 @@ RUDDER_PROBE = (0.1, 60.0)
 
 def rudder_gains(task, regulators, servo=None) -> dict:
     """{phase: b [rad/s per rad]}: the steady turn rate per rudder angle of each glide, measured in
-    MuJoCo (the task's vehicle and model with the plugin; the phase's LQR, or ``servo`` (a
-    BatteryPitchServo) on its glide, flying, the rudder held at RUDDER_PROBE's deflection);
-    cached per vehicle, glide and servo."""
+    MuJoCo (:func:`rudder_turns` at RUDDER_PROBE's deflection and flight); cached per vehicle,
+    glide and servo."""
+    key = (repr(task.params), repr(task.dive), repr(task.climb), None if servo is None else
+           (servo.travel, servo.k_theta, servo.k_q, servo.k_phi, servo.k_p, servo.omega_n, servo.zeta, servo.tau_pump))
+    if key not in _RUDDER_GAINS:
+        _RUDDER_GAINS[key] = {p: t["gain"] for p, t in rudder_turns(task, regulators, servo).items()}
+    return _RUDDER_GAINS[key]
+
+
+def rudder_turns(task, regulators, servo=None, delta: float = RUDDER_PROBE[0], seconds: float = RUDDER_PROBE[1]) -> dict:
+    """{phase: {"gain": b [rad/s per rad], "rate": d psi/dt [rad/s], "roll": phi [rad]}}: the steady
+    turn of each glide with the rudder held at ``delta`` [rad] for ``seconds`` [s] (the last 10 s
+    averaged: the turn has settled by then, the yaw lag being a few seconds), in MuJoCo (the
+    task's vehicle and model with the plugin; the phase's LQR, or ``servo`` (a BatteryPitchServo)
+    on its glide, flying). psi is the compass heading, phi = atan2(Gamma_2, Gamma_3) the roll
+    (starboard down > 0)."""
     import mujoco
 
     from movingmass.control.heading import heading
@@ -226,38 +239,34 @@ def rudder_gains(task, regulators, servo=None) -> dict:
     from movingmass.mujoco.model import build_model
     from .glider import CONTROL_TIMESTEP, PHYSICS_TIMESTEP
     from movingmass.state import gravity_direction
-    key = (repr(task.params), repr(task.dive), repr(task.climb), None if servo is None else
-           (servo.travel, servo.k_theta, servo.k_q, servo.k_phi, servo.k_p, servo.omega_n, servo.zeta, servo.tau_pump))
-    if key in _RUDDER_GAINS:
-        return _RUDDER_GAINS[key]
-    delta, seconds = RUDDER_PROBE
     model = build_model(task.params, "plugin", model=task.model_name, timestep=PHYSICS_TIMESTEP, integrator="RK4")
     rudder = model.actuator("rudder").id
     n = int(round(CONTROL_TIMESTEP / PHYSICS_TIMESTEP))
-    gains = {}
+    out = {}
     for phase, lqr in regulators.items():
         d = mujoco.MjData(model)
         lay = VehicleLayout(model)
         lay.set_state(d, lqr.glide.state(position=(0.0, 0.0, -50.0)))
         mujoco.mj_forward(model, d)
-        psi = []
+        psi, roll = [], []
         for _ in range(int(round(seconds / CONTROL_TIMESTEP))):
             s = lay.get_state(d)
+            g = gravity_direction(np.asarray(s.quaternion, float))
             if servo is None:
                 d.ctrl[lay.actuators], d.ctrl[lay.engine] = lqr.command(s)
             else:
                 d.ctrl[lay.actuators], d.ctrl[lay.engine] = servo.command_from(
-                    lqr.glide, gravity_direction(np.asarray(s.quaternion, float)), s.angular_velocity,
-                    s.mass_position, s.mass_velocity, s.engine_volume)
+                    lqr.glide, g, s.angular_velocity, s.mass_position, s.mass_velocity, s.engine_volume)
             d.ctrl[rudder] = delta
             psi.append(float(heading(s.quaternion)))
+            roll.append(float(np.arctan2(g[1], g[2])))
             for _ in range(n):
                 mujoco.mj_step(model, d)
         psi = np.unwrap(psi)
         k = int(round(10.0 / CONTROL_TIMESTEP))
-        gains[phase] = float((psi[-1] - psi[-1 - k]) / (k * CONTROL_TIMESTEP) / delta)
-    _RUDDER_GAINS[key] = gains
-    return gains
+        rate = float((psi[-1] - psi[-1 - k]) / (k * CONTROL_TIMESTEP))
+        out[phase] = {"gain": rate / delta, "rate": rate, "roll": float(np.mean(roll[-k:]))}
+    return out
 
 
 class BatteryHeadingPolicy:

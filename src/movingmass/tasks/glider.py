@@ -112,9 +112,10 @@ def seawing() -> VehicleParams:
 
 # The vehicles of the glider tasks: name -> (parameters, models/ folder, mission glides
 # (glide_angle [rad], speed [m/s], mass_z [m])). The Slocum flies its usual 26 deg at 0.3 m/s with
-# the battery on the long axis.
+# the battery 3 cm below the axis (models/slocum's home; with the hull's CG 2.97 mm below the CB
+# the first moment M3 = 0.451 kg m that comet's pitch relation fits, which also restores its roll).
 VEHICLES = {"rogue": (rogue, "glider", (DEFAULT_MISSION["glide_angle"], DEFAULT_MISSION["speed"], DEFAULT_MISSION["mass_z"])),
-            "slocum": (slocum, "slocum", (np.radians(26.0), 0.3, 0.0)),
+            "slocum": (slocum, "slocum", (np.radians(26.0), 0.3, 0.03)),
             # The Seawing's 35 deg glides (its published spiral's pitch) at 0.3 m/s (net buoyancy
             # +-0.119 kg, within the engine's +-0.51 kg), the battery unrotated: its centre of mass
             # R = 14 mm below the axis, the slide at 0.4217 m (dive) and 0.3821 m (climb).
@@ -385,8 +386,9 @@ def route_waypoints(leg: float) -> tuple:
 # against its tens of metres of turn radius; here the legs are about three of the vehicle's turn
 # radii R = U / r_max (its heading loop's hardest turn), so that every corner is flown as the
 # same mission whatever the vehicle: ROGUE's R 8.7 m (roll, 0.02 rad/s at 0.173 m/s), 30 m legs
-# in 1000 s (the route takes ~950 s); the Slocum's R 34 m (rudder, 0.0080 rad/s at 0.27 m/s),
-# 100 m legs; the Seawing's R 49 m (battery roll, 0.005 rad/s at 0.246 m/s), 150 m legs
+# in 1000 s (the route takes ~950 s); the Slocum's 100 m legs, set when its R was 34 m (rudder,
+# 0.0080 rad/s at 0.27 m/s) and kept since its rudder was calibrated on comet's turns (R 15.5 m,
+# 0.0174 rad/s: about 45 m legs by the rule; docs/tasks.md, "Roll against rudder"); the Seawing's R 49 m (battery roll, 0.005 rad/s at 0.246 m/s), 150 m legs
 # (provisional: its climb turns slower than its dive). A task's explicit waypoints= and the
 # factory's time_limit= win.
 WAYPOINT_ROUTES = {"rogue": (30.0, 1000.0),

@@ -143,12 +143,13 @@ def turn_gain(x, y, groups, draws: int = BOOTSTRAP, seed: int = SEED) -> dict:
             "n": int(y.size), "groups": int(labels.size)}
 
 
-def turning(turns: TurnRecord, data, profiles, speed: np.ndarray, draws: int = BOOTSTRAP) -> dict:
+def turning(turns: TurnRecord, data, profiles, speed: np.ndarray, draws: int = BOOTSTRAP, glide_angle=None) -> dict:
     """Per phase ("dive", "climb"): the gains b (turn_gain of r on m_fin) and k (of r on U m_fin),
     the roll's median [rad] and its slope against m_fin (turn_gain), the medians of U [m/s], of
     the pitch [rad] and of |m_fin| [rad], and the samples' count. ``data``: the CTD's FlightData
     (its time and pressure split into ``profiles``, profiles.Profile); ``speed`` (len(data),)
-    [m/s]: the steady model's U on data's samples, interpolated onto the flight computer's."""
+    [m/s]: the steady model's U on data's samples, interpolated onto the flight computer's;
+    ``glide_angle`` (len(data),) [rad], optional: its glide angle, whose median is reported."""
     r, fin_mean = turn_rates(turns.time, turns.heading, turns.fin)
     u = np.interp(turns.time, data.time, speed)
     out = {}
@@ -171,6 +172,8 @@ def turning(turns: TurnRecord, data, profiles, speed: np.ndarray, draws: int = B
                       "pitch_median": float(np.median(turns.pitch[idx])),
                       "fin_abs_median": float(np.median(np.abs(fin))), "fin_range": [float(fin.min()), float(fin.max())],
                       "rate_abs_max": float(np.max(np.abs(r[idx])))}
+        if glide_angle is not None:
+            out[phase]["glide_angle_median"] = float(np.median(np.interp(turns.time[idx], data.time, glide_angle)))
     return out
 
 
@@ -193,8 +196,8 @@ def measure(paths, cache_dir=None, scenario=None, draws: int = BOOTSTRAP) -> dic
     start = cal.coefficients_of(load_scenario(scenario).vehicle).with_(compressibility=COMET["epsilon"])
     index = np.concatenate([p.index for p in profiles])
     fitted, _ = cal.fit(data, pitch, index, start, ("K_D0", "hull_mass"))
-    speed = cal.model_flight(data, pitch, fitted).speed
-    out = turning(read_turns(paths, cache_dir), data, profiles, speed, draws)
+    flight = cal.model_flight(data, pitch, fitted)
+    out = turning(read_turns(paths, cache_dir), data, profiles, flight.speed, draws, flight.glide_angle)
     out["fit"] = {"K_D0": fitted.K_D0, "hull_mass": fitted.hull_mass}
     out["profiles"] = len(profiles)
     return out
@@ -215,7 +218,7 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"{'phase':6s} {'b [rad/s/rad]':>22s} {'k [1/m/rad]':>22s} {'U [m/s]':>8s} {'pitch':>7s} "
+    print(f"{'phase':6s} {'b [rad/s/rad]':>22s} {'k [1/m/rad]':>22s} {'U [m/s]':>8s} {'pitch':>7s} {'glide':>7s} "
           f"{'roll':>7s} {'d roll/d fin':>18s} {'n':>5s} {'prof':>4s}")
     for phase in ("dive", "climb"):
         if phase not in out:
@@ -223,7 +226,7 @@ def main(argv=None) -> int:
         o = out[phase]
         print(f"{phase:6s} {o['b']['slope']:10.4f} +- {o['b']['slope_sd']:.4f} ({o['b']['slope_se']:.4f}) "
               f"{o['k']['slope']:10.4f} +- {o['k']['slope_sd']:.4f} ({o['k']['slope_se']:.4f}) "
-              f"{o['speed_median']:8.4f} {np.degrees(o['pitch_median']):7.2f} {np.degrees(o['roll_median']):7.2f} "
+              f"{o['speed_median']:8.4f} {np.degrees(o['pitch_median']):7.2f} {np.degrees(o['glide_angle_median']):7.2f} {np.degrees(o['roll_median']):7.2f} "
               f"{o['roll_slope']['slope']:8.4f} +- {o['roll_slope']['slope_sd']:.4f} {o['b']['n']:5d} {o['b']['groups']:4d}")
     print(f"steady model: K_D0 {out['fit']['K_D0']:.4f} kg/m, hull_mass {out['fit']['hull_mass']:.4f} kg; "
           f"{out['profiles']} profiles in the window")
