@@ -146,3 +146,23 @@ def test_pump_first_lands_on_the_band_and_flies_slower_angles():
     assert abs(pump["overshoot_bottom_m"]) < 0.01 and abs(pump["overshoot_top_m"]) < 0.01
     assert pump["speed_min_m_s"] > at_once["speed_min_m_s"]
     assert max(map(abs, pump["alpha_deg"])) < max(map(abs, at_once["alpha_deg"]))
+
+
+def test_a_turn_around_is_flown_out_before_the_next_inflection():
+    """Leads together deeper than the band (2 m each in the 2-5 m band; the Seawing's reach ~1.9 m,
+    docs/tasks.md): the dive inflects at 3 m, above the climb's inflection depth (4 m), and the
+    pumping glider sinks on to 4.9 m. The climb is kept until that turn-around is over (5 cm back
+    up from its deepest point), not turned back to the dive at the next step (before, the phase
+    flipped at every step until the glider sank past 4 m, and the leads grew without bound)."""
+    pilot = PumpFirstInflection(_regulators(), depth_top=TOP, depth_bottom=BOTTOM)
+    pilot.leads = {"dive": 2.0, "climb": 2.0}
+    assert pilot.decide(2.9) == "dive"
+    assert pilot.decide(3.05) == "climb" and pilot.stage == "pumping"
+    for depth in (3.1, 3.6, 4.2, 4.9):        # still sinking while it pumps
+        assert pilot.decide(depth) == "climb"
+    pilot.plan(-DIVE.engine_volume)            # m0 has turned: the climb's regulator flies
+    assert pilot.stage == "flying"
+    for depth in (4.88, 4.3, 4.05):            # rising: the turn is over 5 cm up, miss -0.1 m
+        assert pilot.decide(depth) == "climb"
+    assert pilot.turns == [("dive", 4.9)] and pilot.leads["dive"] == pytest.approx(2.0 - 0.1)
+    assert pilot.decide(3.95) == "dive"        # above the climb's inflection depth, 2 + 2 m

@@ -104,14 +104,35 @@ def test_the_seawing_turns_by_battery_roll_as_its_heading_law_asks(turn_deg):
     assert np.max(e * np.sign(turn_deg)) < np.radians(0.1)   # no overshoot past the heading
 
 
-def test_the_waypoint_pilot_refuses_the_seawing_clearly(env):
-    """The route's pilot does not fly a mechanism vehicle yet: a one-line error, not a wrong flight."""
-    with pytest.raises(ValueError, match="read by its mechanism"):
-        baselines.make_policy("pilot", env)
-    policy = baselines.make_policy("random", env)   # within the mechanism's own bounds
-    a = policy(env.reset())
+def test_the_waypoint_pilot_flies_the_seawing_on_its_battery(env):
+    """make_policy("pilot") on the Seawing: the battery's rotation turns (BatteryRollAutopilot, the
+    dive's and the climb's own d omega3 / d gamma), its slide flies the glides
+    (EccentricBatteryServo), pump first at SEAWING_PITCH_FRACTION; the turning circle the pursuit
+    avoids is the slower phase's: the climb's gain x SEAWING_MAX_ROLL (no rotation clipped), radius
+    1.2 U / r_max; the action is the mechanism's (slide force, hinge torque, pump rate)."""
+    from movingmass.control.heading import BatteryRollAutopilot, Rudder, RudderAutopilot
+    from movingmass.control.waypoint import WaypointPilot
+    policy = baselines.make_policy("pilot", env)
+    pilot = policy.pilot
+    assert isinstance(pilot.steer, BatteryRollAutopilot) and isinstance(pilot.servo, EccentricBatteryServo)
+    gains = pilot.steer.gains
+    assert 0.0060 < gains["dive"] < 0.0075 and 0.0025 < gains["climb"] < 0.0035
+    assert pilot.max_rate == pytest.approx(gains["climb"] * baselines.SEAWING_MAX_ROLL, rel=1e-12)
+    u = env.task.dive.speed * np.cos(env.task.dive.glide_angle)
+    assert pilot.turn_radius == pytest.approx(baselines.RUDDER_TURN_MARGIN * u / pilot.max_rate, rel=1e-12)
+    assert pilot.inflection.pitch_fraction == baselines.SEAWING_PITCH_FRACTION
+    ts = env.reset()
+    a = policy(ts)
     spec = env.action_spec()
     assert a.shape == (3,) and np.all(a <= spec.maximum) and np.all(a >= spec.minimum)
+    assert "seawing" in baselines.PILOT_VEHICLES
+    assert baselines.make_policy("pilot_no_crab", env).pilot.correct_current is False
+    # the battery-roll autopilot steers with the eccentric battery's servo, and only with it
+    with pytest.raises(ValueError, match="EccentricBatteryServo"):
+        WaypointPilot(pilot.inflection, pilot.steer)
+    with pytest.raises(ValueError, match="EccentricBatteryServo"):
+        WaypointPilot(pilot.inflection, {p: RudderAutopilot(Rudder(0.02, 0.4)) for p in ("dive", "climb")},
+                      servo=pilot.servo)
 
 
 def test_the_seawing_climb_spirals_and_turns_the_same_way_as_its_dive():

@@ -182,14 +182,14 @@ def test_baseline_flies_the_route_and_the_crab_is_what_arrives():
     assert not task.arrival_times
 
 
-def sawtooth_of_route(seconds: float = 600.0) -> dict:
-    """The two ways of turning compared (docs/glider.md, "Roll against rudder"): each vehicle's
-    baseline pilot on the default route, seed 0, for ``seconds``; time per cycle [s], depth
+def sawtooth_of_route(seconds: float = 600.0, vehicles=("rogue", "slocum")) -> dict:
+    """The ways of turning compared (docs/tasks.md, "Roll against rudder"): each vehicle's
+    baseline pilot on its default route, seed 0, for ``seconds``; time per cycle [s], depth
     overshoot past the band after its first bottom and top [m] (|miss|, max), the first two
     misses, the slowest speed through the water [m/s], the waypoints reached."""
     from test_inflection import turn_arounds
     out = {}
-    for vehicle in ("rogue", "slocum"):
+    for vehicle in vehicles:
         env = tasks.load("glider/waypoint", task_kwargs={"vehicle": vehicle, "random": 0, "time_limit": seconds})
         t, states, _, _, obs = baselines.record_episode(env, baselines.make_policy("pilot", env))
         task, depth = env.task, -states.position[:, 2]

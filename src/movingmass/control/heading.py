@@ -42,7 +42,8 @@ from movingmass.control.glide import GlideLQR
 from movingmass.state import State
 
 __all__ = ["heading", "wrap_angle", "HeadingLaw", "TurnTrim", "turn_trim", "RollAutopilot", "Rudder",
-           "RudderAutopilot", "DEFAULT_TAU", "DEFAULT_MAX_RATE", "battery_turn_gain", "BatteryRollAutopilot"]
+           "RudderAutopilot", "DEFAULT_TAU", "DEFAULT_MAX_RATE", "battery_turn_gain", "battery_turn_curve",
+           "BatteryRollAutopilot"]
 
 # The heading loop: tau = 20 s (the glide LQR's slowest attitude mode is ~1.4 s, the engine's 4 s:
 # the loop sits well below them), and turns at most 0.02 rad/s (1.1 deg/s: ROGUE's spiral at
@@ -218,6 +219,17 @@ def battery_turn_gain(params, battery, slide: float, engine_volume: float, step:
     return float((up - down) / (2.0 * step))
 
 
+def battery_turn_curve(params, battery, slide: float, engine_volume: float, rolls) -> np.ndarray:
+    """omega3 [rad/s] (k,) of the steady spirals of an eccentric battery held at ``slide`` [m] and
+    rotated by each of ``rolls`` (k,) [rad] (:func:`movingmass.analysis.glide.battery_spiral`): the
+    turn rate the rotation holds beyond the linear range of :func:`battery_turn_gain` (the
+    Seawing's climb turns 0.0041 rad/s at 60 deg, 0.0058 at 75, where its slope at 0 gives 0.0031
+    and 0.0039). NoSteadyGlide/ValueError from battery_spiral."""
+    from movingmass.analysis.glide import battery_spiral
+    return np.array([battery_spiral(params, battery, slide, float(g), engine_volume).turn_rate
+                     for g in np.asarray(rolls, dtype=float).reshape(-1)])
+
+
 class BatteryRollAutopilot:
     """Heading by rotating an eccentric battery (Seaglider, Seawing, Petrel): the battery's rotation
     gamma [rad] about the long axis moves its centre of mass across it (r_2 = -R sin gamma), which
@@ -228,11 +240,17 @@ class BatteryRollAutopilot:
     gains {phase: d omega3 / d gamma [rad/s per rad]} (:func:`battery_turn_gain` at each glide's
     slide and engine volume; their signs need not flip between the dive and the climb as ROGUE's
     do: the Seawing's are +0.0067 and +0.0030 at its 35 deg, 0.3 m/s glides);
-    law: a :class:`HeadingLaw`; max_roll [rad] in (0, pi/2]. ValueError for a zero or non-finite
-    gain or a bad max_roll.
+    law: a :class:`HeadingLaw`; max_roll [rad] in (0, pi/2]. curves (optional) {phase: (rolls (k,)
+    [rad], omega3 (k,) [rad/s])}: the steady turn at each rotation (:func:`battery_turn_curve`,
+    rolls increasing in (0, max_roll], |omega3| increasing, of the gain's sign); with them the
+    rotation asked for is the curve's inverse (linear between its points, the gain's line below
+    the first from the origin, gamma odd in r_c: the spirals are mirror images), so that a large turn is asked
+    of the rotation that holds it where omega3 is no longer linear in gamma.
+    ValueError for a zero or non-finite gain, a bad max_roll or a curve that does not rise.
     """
 
-    def __init__(self, gains: dict, law: HeadingLaw | None = None, max_roll: float = np.radians(45.0)):
+    def __init__(self, gains: dict, law: HeadingLaw | None = None, max_roll: float = np.radians(45.0),
+                 curves: dict | None = None):
         self.law = law or HeadingLaw()
         self.max_roll = float(max_roll)
         if not (np.isfinite(self.max_roll) and 0 < self.max_roll <= np.pi / 2):
@@ -242,8 +260,33 @@ class BatteryRollAutopilot:
             if not (np.isfinite(g) and abs(g) > 1e-12):
                 raise ValueError(f"the {p} glide does not turn with the battery's rotation "
                                  f"(d omega3 / d gamma = {g!r})")
+        self.curves = {}
+        for p, (rolls, rates) in dict(curves or {}).items():
+            rolls, rates = np.asarray(rolls, dtype=float).reshape(-1), np.asarray(rates, dtype=float).reshape(-1)
+            turn = rates * np.sign(self.gains.get(p, np.nan))
+            if not (p in self.gains and rolls.size == turn.size >= 1 and np.all(np.isfinite(turn))
+                    and rolls[0] > 0 and rolls[-1] <= self.max_roll + 1e-12 and np.all(np.diff(rolls) > 0)
+                    and turn[0] > 0 and np.all(np.diff(turn) > 0)):
+                raise ValueError(f"the {p} curve must rise: rotations increasing in (0, max_roll], turn rates "
+                                 f"of the gain's sign, growing in magnitude (got {rolls!r}, {rates!r})")
+            # through the origin: below the first point the rotation is linear
+            self.curves[p] = (np.concatenate([[0.0], rolls]), np.concatenate([[0.0], turn]))
+
+    def max_rate(self, phase: str) -> float:
+        """|omega3| [rad/s] at the hardest rotation the autopilot asks for in ``phase``: the curve's
+        at max_roll (its last point), or the gain's line there."""
+        if phase in self.curves:
+            rolls, turn = self.curves[phase]
+            return float(np.interp(self.max_roll, rolls, turn, right=turn[-1]))
+        return abs(self.gains[phase]) * self.max_roll
 
     def roll(self, phase: str, psi_desired: float, psi: float) -> float:
-        """The battery rotation gamma [rad] asked for: r_c / (d omega3 / d gamma), within +-max_roll."""
+        """The battery rotation gamma [rad] asked for: r_c / (d omega3 / d gamma), or the curve's
+        inverse at r_c, within +-max_roll."""
         r_c = self.law.turn_rate(psi_desired, psi)
-        return float(np.clip(r_c / self.gains[phase], -self.max_roll, self.max_roll))
+        if phase in self.curves:
+            rolls, turn = self.curves[phase]
+            gamma = np.sign(r_c) * np.sign(self.gains[phase]) * np.interp(abs(r_c), turn, rolls, right=rolls[-1])
+        else:
+            gamma = r_c / self.gains[phase]
+        return float(np.clip(gamma, -self.max_roll, self.max_roll))

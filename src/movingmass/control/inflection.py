@@ -148,7 +148,13 @@ class PumpFirstInflection:
                     self.leads[was] += miss
                 self.turns.append((was, extreme))
                 self._extreme = None
-        if self._phase == "dive" and depth > self.depth_bottom - self.leads["dive"]:
+        if self._extreme is not None:
+            # a turn-around is flown out before the next inflection: when the two leads together
+            # are as deep as the band (the Seawing's, ~1.9 m each in a 3 m band: docs/tasks.md),
+            # the other edge's inflection depth lies behind the glider as it starts to pump, and
+            # turning back at once would flip the phase at every step
+            pass
+        elif self._phase == "dive" and depth > self.depth_bottom - self.leads["dive"]:
             self.set_phase("climb")
             self._extreme = ("dive", depth)
         elif self._phase == "climb" and depth < self.depth_top + self.leads["climb"]:

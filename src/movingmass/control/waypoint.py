@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from movingmass.control.heading import RollAutopilot, RudderAutopilot, heading, wrap_angle
+from movingmass.control.heading import BatteryRollAutopilot, RollAutopilot, RudderAutopilot, heading, wrap_angle
 from movingmass.control.inflection import PumpFirstInflection
 
 __all__ = ["compass_angle", "compass_vector", "right_normal", "course_to_leg", "crab_heading",
@@ -53,6 +53,9 @@ __all__ = ["compass_angle", "compass_vector", "right_normal", "course_to_leg", "
 # a radius of >= 9 m at the heading loop's 0.02 rad/s: a shorter look-ahead would ask for
 # turns it cannot make; 20 m brings it back from a 5 m error within ~1.5 look-aheads.
 DEFAULT_LOOKAHEAD = 20.0
+# A battery-roll autopilot holds the battery unrotated through each inflection, until the pitch is
+# within this of the new glide's [rad].
+CENTRED_PITCH = np.radians(10.0)
 
 
 def compass_vector(angle) -> np.ndarray:
@@ -133,16 +136,22 @@ class WaypointPilot:
 
     inflection: a :class:`PumpFirstInflection` with depths (it decides the dives and climbs);
     steer: a :class:`RollAutopilot` on the same regulators (it turns by the mass's lateral
-    offset), or {phase: :class:`RudderAutopilot`} (the regulators fly the glide, the rudder turns:
-    a rudder's turn rate per deflection differs between the dive and the climb); servo: with a
-    rudder, a :class:`movingmass.control.pitch.BatteryPitchServo` flying the glides in place of the
-    regulators (which then only name the glides and their engine volumes); lookahead [m];
+    offset), {phase: :class:`RudderAutopilot`} (the regulators fly the glide, the rudder turns:
+    a rudder's turn rate per deflection differs between the dive and the climb), or a
+    :class:`BatteryRollAutopilot` with a gain for each phase (an eccentric battery's rotation
+    turns: models/seawing); servo: with a rudder, a
+    :class:`movingmass.control.pitch.BatteryPitchServo` flying the glides in place of the
+    regulators (which then only name the glides and their engine volumes); with a battery-roll
+    autopilot, the :class:`movingmass.control.pitch.EccentricBatteryServo` (required) whose slide
+    flies the glides and whose hinge holds the rotation the autopilot asks for; lookahead [m];
     correct_current: crab
     into the current (False: steer the line-of-sight course itself, as if there were none).
     turn_margin: None (the line of sight onto the leg) or k >= 1: steer for the waypoint itself,
     accounting for the turning circle of radius k U / r_max (:func:`pursuit_course`; r_max the
     heading law's largest turn rate, the slowest phase's; U the averaged water speed below): for
-    a vehicle whose turn radius is comparable with the legs (the module doc).
+    a vehicle whose turn radius is comparable with the legs (the module doc). ground_course: the
+    pursuit's turning circles about the course over the ground (the heading plus the crab) instead
+    of the heading (with correct_current; the Seawing's pilot, whose crab is 16 deg).
 
     The water speed U of the crab is the horizontal speed through the water averaged over the
     sawtooth (``water_speed``): the glide's V cos(xi) at first, then an exponential average of
@@ -156,12 +165,15 @@ class WaypointPilot:
     def __init__(self, inflection: PumpFirstInflection, steer,
                  lookahead: float = DEFAULT_LOOKAHEAD, correct_current: bool = True,
                  averaging: float = 90.0, dt: float = 0.05, turn_margin: float | None = None,
-                 capture_radius: float = 0.0, servo=None):
+                 capture_radius: float = 0.0, servo=None, ground_course: bool = False):
         if inflection.depth_top is None:
             raise ValueError("the waypoint pilot's inflection needs depth_top and depth_bottom")
-        if not (isinstance(steer, RollAutopilot) or (isinstance(steer, dict) and set(steer) == set(inflection.regulators)
-                                                     and all(isinstance(r, RudderAutopilot) for r in steer.values()))):
-            raise ValueError("steer must be a RollAutopilot or a RudderAutopilot for each of the dive and the climb")
+        battery = isinstance(steer, BatteryRollAutopilot)
+        if not (isinstance(steer, RollAutopilot) or (battery and set(steer.gains) >= set(inflection.regulators))
+                or (isinstance(steer, dict) and set(steer) == set(inflection.regulators)
+                    and all(isinstance(r, RudderAutopilot) for r in steer.values()))):
+            raise ValueError("steer must be a RollAutopilot, a RudderAutopilot for each of the dive and the climb, "
+                             "or a BatteryRollAutopilot with a gain for each")
         self.inflection, self.steer = inflection, steer
         self.lookahead, self.correct_current = float(lookahead), bool(correct_current)
         course_to_leg((1.0, 0.0), 0.0, self.lookahead)   # refuses a bad look-ahead here
@@ -175,10 +187,15 @@ class WaypointPilot:
             raise ValueError(f"capture_radius must be a non-negative distance [m], got {capture_radius!r}")
         self.capture_radius = float(capture_radius)
         self._turn = 0      # the pursuit's committed turn direction (pursuit_course)
+        self.ground_course = bool(ground_course)
+        self._centred = False   # a battery-roll autopilot's rotation held at zero (an inflection)
         if servo is not None and isinstance(steer, RollAutopilot):
             raise ValueError("a pitch servo flies a rudder vehicle's glides; a rolling one turns with its regulators")
+        from movingmass.control.pitch import EccentricBatteryServo
+        if battery != isinstance(servo, EccentricBatteryServo):
+            raise ValueError("a BatteryRollAutopilot steers with an EccentricBatteryServo flying the glides (and only it)")
         self.servo = servo
-        laws = [steer.law] if isinstance(steer, RollAutopilot) else [a.law for a in steer.values()]
+        laws = [steer.law] if isinstance(steer, (RollAutopilot, BatteryRollAutopilot)) else [a.law for a in steer.values()]
         self.max_rate = min(law.max_rate for law in laws)
         g = inflection.regulators[inflection.flying].glide
         self.water_speed = float(g.speed * np.cos(g.glide_angle))
@@ -194,7 +211,15 @@ class WaypointPilot:
         """psi_d [rad] for the leg, or with turn_margin for the waypoint ``target`` (2,) [m]
         relative to the glider at heading psi [rad] (see the module doc)."""
         if self.turn_margin is not None and target is not None and psi is not None:
-            chi, self._turn = pursuit_course(target, psi, self.turn_radius, self.capture_radius, self._turn)
+            along = psi
+            if self.ground_course and self.correct_current:
+                # the turning circles about the course over the ground, U h(psi) + c: crabbed by
+                # asin(c_perp / U) (16 deg for the Seawing's 0.18 m/s in the 0.05 m/s current), the
+                # heading is not where the glider goes, and a waypoint dead ahead on the ground
+                # would lie in a turning circle about the heading (the pursuit then flips between
+                # holding the heading and the bearing at every step)
+                along = float(compass_angle(self.water_speed * compass_vector(psi) + np.asarray(current, float)[:2]))
+            chi, self._turn = pursuit_course(target, along, self.turn_radius, self.capture_radius, self._turn)
         else:
             chi = course_to_leg(leg_direction, cross_track, self.lookahead)
         if not self.correct_current:
@@ -204,7 +229,8 @@ class WaypointPilot:
     def command_from(self, depth: float, psi: float, leg_direction, cross_track: float, current,
                      gravity, angular_velocity, velocity, mass_position, mass_velocity,
                      engine_volume, target=None) -> tuple[np.ndarray, float, float | None]:
-        """(u_int (3,) [N], pump rate [m^3/s], rudder angle [rad] or None (rolling)) from the
+        """(u_int (3,) [N] (with a battery-roll autopilot: the battery's (slide force [N], hinge
+        torque [N m])), pump rate [m^3/s], rudder angle [rad] or None (rolling)) from the
         depth [m], heading psi [rad], the leg's world (x, y) direction, cross-track error [m],
         current (2,) [m/s], and the heading-free quantities of :meth:`GlideLQR.command_from`
         (velocity relative to the water); target (2,) [m]: the waypoint relative to the glider,
@@ -220,6 +246,19 @@ class WaypointPilot:
             u, own, _ = self.steer.command_from(inf.flying, psi_d, psi, gravity, angular_velocity, velocity,
                                                 mass_position, mass_velocity, engine_volume, lqr=lqr,
                                                 engine_reference=reference)
+            delta = None
+        elif isinstance(self.steer, BatteryRollAutopilot):   # the battery's slide pitches, its rotation turns
+            # the rotation centred through the inflection: from the pump's start until the pitch
+            # is within CENTRED_PITCH of the new glide's (a pitch-over with the battery rolled
+            # kicks the heading the wrong way: docs/tasks.md, "Roll against rudder")
+            theta = float(np.arcsin(np.clip(-g[0], -1.0, 1.0)))
+            if inf.stage == "pumping":
+                self._centred = True
+            elif self._centred and abs(theta - lqr.glide.pitch) < CENTRED_PITCH:
+                self._centred = False
+            gamma = 0.0 if self._centred else self.steer.roll(inf.flying, psi_d, psi)
+            u, own = self.servo.command_from(lqr.glide, gamma, gravity, angular_velocity, mass_position,
+                                             mass_velocity, engine_volume, pump=rate)
             delta = None
         elif self.servo is not None:     # the battery's pitch servo flies the glide, pump first
             u, own = self.servo.command_from(lqr.glide, gravity, angular_velocity, mass_position, mass_velocity,

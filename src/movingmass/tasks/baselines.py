@@ -42,16 +42,15 @@ import numpy as np
 
 from movingmass.scenario import DEFAULT_GAMMA, default_scenario
 
-__all__ = ["POLICIES", "GLIDER_POLICIES", "WAYPOINT_POLICIES", "SawtoothLQRPolicy", "WaypointPolicy", "rudder_gains", "BatteryHeadingPolicy", "battery_heading_change", "PILOT_VEHICLES", "SEAWING_MAX_RATE", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "record_episode", "evaluate", "main"]
+__all__ = ["POLICIES", "GLIDER_POLICIES", "WAYPOINT_POLICIES", "SawtoothLQRPolicy", "WaypointPolicy", "rudder_gains", "BatteryHeadingPolicy", "battery_heading_change", "PILOT_VEHICLES", "SEAWING_MAX_RATE", "SEAWING_MAX_ROLL", "SEAWING_TURN_ROLLS", "battery_gains", "battery_curves", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "record_episode", "evaluate", "main"]
 
 POLICIES = ("potential_shaping", "damping_injection", "random")
 GLIDER_POLICIES = ("lqr", "random")
 # glider/waypoint: the pilot crabbing into the current (rolling, or with the rudder of a vehicle
 # that has one), the same without the crab, random
 WAYPOINT_POLICIES = ("pilot", "pilot_no_crab", "random")
-# The glider/waypoint vehicles the waypoint pilot flies (the Seawing's battery-roll pilot flies a
-# heading change only: BatteryHeadingPolicy).
-PILOT_VEHICLES = ("rogue", "slocum")
+# The glider/waypoint vehicles the waypoint pilot flies (rolling, rudder, battery rotation).
+PILOT_VEHICLES = ("rogue", "slocum", "seawing")
 # D [N s/m] per axis: about 1.2x critical damping of the mass on the lateral springs
 # (2 sqrt(k1 mbar) = 245 N s/m) and 0.9x on the axial one (2 sqrt(327 * 10) = 114 N s/m);
 # the lateral motion of the mass is what takes energy out of the hull's swing. Chosen from
@@ -155,16 +154,35 @@ class WaypointPolicy:
     onto the leg, crabbed into the observed current (``correct_current``), on the observed
     quantities (the velocity relative to the water). A vehicle with a rudder (the task's
     rudder_limit) turns with it (:class:`RudderAutopilot`, its turn rate per deflection from
-    :func:`rudder_gains`); one without rolls (:class:`RollAutopilot`)."""
+    :func:`rudder_gains`); a vehicle read by its mechanism with an eccentric battery (the
+    Seawing) flies its glides on the battery's slide (:class:`EccentricBatteryServo`) and turns
+    by the battery's rotation (:class:`BatteryRollAutopilot`, its d omega3 / d gamma per phase
+    from :func:`battery_gains`); one without either rolls (:class:`RollAutopilot`). The two that
+    turn wide (rudder, battery) steer for each waypoint with the turning circle (the pursuit)."""
 
     def __init__(self, task, correct_current: bool = True):
         from movingmass.control.glide import SawtoothPilot
-        from movingmass.control.heading import HeadingLaw, RollAutopilot, Rudder, RudderAutopilot
+        from movingmass.control.heading import BatteryRollAutopilot, HeadingLaw, RollAutopilot, Rudder, RudderAutopilot
         from movingmass.control.inflection import PumpFirstInflection
         from movingmass.control.waypoint import DEFAULT_LOOKAHEAD, WaypointPilot
+        from movingmass.mujoco.model import reads_mechanism
         regulators = SawtoothPilot(task.params, task.dive, task.climb, task.depth_top, task.depth_bottom).regulators
-        lookahead, servo = DEFAULT_LOOKAHEAD, None
-        if task.rudder_limit is None:
+        lookahead, servo, r_max = DEFAULT_LOOKAHEAD, None, None
+        if reads_mechanism(task.model_name):
+            # an eccentric battery (models/seawing): its slide is the pitch servo, its rotation turns
+            from movingmass.control.pitch import EccentricBatteryServo
+            from movingmass.mujoco.battery import model_battery
+            battery = model_battery(task.model_name)
+            servo = EccentricBatteryServo(task.params, battery)
+            # the rotation asked for from the steady spirals' turn at each rotation (omega3 is not
+            # linear in gamma: the climb's 0.0030 rad/s per rad at 0 turns 0.0058 at 75 deg)
+            steer = BatteryRollAutopilot(battery_gains(task, battery), max_roll=SEAWING_MAX_ROLL,
+                                         curves=battery_curves(task, battery))
+            # the hardest turn the rotation holds in the slower-turning phase (the climb's, at
+            # SEAWING_MAX_ROLL): the turning circle the pursuit avoids
+            r_max = min(steer.max_rate(p) for p in ("dive", "climb"))
+            steer.law = HeadingLaw(max_rate=r_max)
+        elif task.rudder_limit is None:
             steer = RollAutopilot(regulators)
         else:
             # a rudder vehicle (the Slocum) flies its glides as its pilots do: the battery's pitch
@@ -177,18 +195,21 @@ class WaypointPolicy:
             r_max = 0.8 * min(abs(b) for b in gains.values()) * task.rudder_limit
             steer = {p: RudderAutopilot(Rudder(b, task.rudder_limit), HeadingLaw(max_rate=r_max))
                      for p, b in gains.items()}
+        if r_max is not None:
             # the line of sight reaches beyond the turn this rate allows (radius V cos xi / r_max)
             lookahead = max(DEFAULT_LOOKAHEAD, LOOKAHEAD_PER_RADIUS * task.dive.speed * np.cos(task.dive.glide_angle) / r_max)
-        # the Slocum's battery servo pitches over as ROGUE's regulators do, at 0.3 of the old m0
-        # (docs/tasks.md, "Roll against rudder": 0.3 misses the band least of -0.3, 0 and 0.3)
-        fraction = 0.3 if task.rudder_limit is None else SLOCUM_PITCH_FRACTION
-        # a rudder turns too wide for the line of sight to make the corners (docs/tasks.md): steer
-        # for each waypoint, accounting for the turning circle
-        margin = None if task.rudder_limit is None else RUDDER_TURN_MARGIN
+        # the pitch-over at a fraction of the old m0: ROGUE's regulators at 0.3; the battery servos
+        # at the one that misses the band least (docs/tasks.md, "Roll against rudder")
+        fraction = (0.3 if servo is None else SLOCUM_PITCH_FRACTION if task.rudder_limit is not None
+                    else SEAWING_PITCH_FRACTION)
+        # a rudder or a battery's rotation turns too wide for the line of sight to make the corners
+        # (docs/tasks.md): steer for each waypoint, accounting for the turning circle
+        margin = None if r_max is None else RUDDER_TURN_MARGIN
         self.pilot = WaypointPilot(PumpFirstInflection(regulators, depth_top=task.depth_top,
                                                        depth_bottom=task.depth_bottom, pitch_fraction=fraction),
                                    steer, lookahead=lookahead, correct_current=correct_current, turn_margin=margin,
-                                   capture_radius=0.5 * task.arrival_radius, servo=servo)
+                                   capture_radius=0.5 * task.arrival_radius, servo=servo,
+                                   ground_course=reads_mechanism(task.model_name))
 
     def __call__(self, time_step) -> np.ndarray:
         o = time_step.observation
@@ -204,6 +225,8 @@ _RUDDER_GAINS: dict = {}
 # The pump-first pitch-over of the rudder vehicle (the Slocum, its battery pitch servo): once m0
 # is 0.3 of the old glide's.
 SLOCUM_PITCH_FRACTION = 0.3
+# The Seawing's (its eccentric battery servo): once m0 is this fraction of the old glide's.
+SEAWING_PITCH_FRACTION = 0.6
 # A rudder vehicle's waypoint pursuit: the turning circle it avoids, in turn radii at its largest
 # turn rate (the heading loop's first-order approach turns less hard than r_max at first).
 RUDDER_TURN_MARGIN = 1.2
@@ -270,13 +293,13 @@ class BatteryHeadingPolicy:
     published spiral's 45 deg); max_roll [rad]. Action: (slide force, hinge torque, pump rate)."""
 
     def __init__(self, env, psi_desired: float, law=None, max_roll: float = np.radians(60.0)):
-        from movingmass.analysis.seawing import seawing
-        from movingmass.control.heading import BatteryRollAutopilot, HeadingLaw, battery_turn_gain
+        from movingmass.control.heading import BatteryRollAutopilot, HeadingLaw
         from movingmass.control.pitch import EccentricBatteryServo
+        from movingmass.mujoco.battery import model_battery
         task = env.task
-        battery = seawing()[1]
+        battery = model_battery(task.model_name)
         self.glide, self.psi_desired = task.dive, float(psi_desired)
-        self.gain = battery_turn_gain(task.params, battery, self.glide.mass_position[0], self.glide.engine_volume)
+        self.gain = battery_gains(task, battery)["dive"]
         self.autopilot = BatteryRollAutopilot({"dive": self.gain}, law or HeadingLaw(max_rate=SEAWING_MAX_RATE),
                                               max_roll=max_roll)
         self.servo = EccentricBatteryServo(task.params, battery)
@@ -293,6 +316,40 @@ class BatteryHeadingPolicy:
 # The Seawing's heading loop turns at most 0.005 rad/s: the battery rotated 43 deg in the dive (the
 # published spiral's 45 deg, at which Zhang et al.'s Seawing turns 0.0039 rad/s at 0.49 m/s).
 SEAWING_MAX_RATE = 0.005
+# The waypoint pilot's largest battery rotation [rad] (the hinge travels +-90 deg, models/seawing):
+# 75 deg, where the climb's steady spiral turns 0.0058 rad/s, a radius of 42 m at the glide's
+# 0.246 m/s over the water, inside the task's 50 m track window (a 90 deg corner flown on a
+# radius R passes R beyond the next leg's line); the dive's pitch there 40.7 deg, the climb's
+# 38.5, the hull rolled 27 / 42 deg. SEAWING_TURN_ROLLS: the rotations of the steady-turn curve.
+SEAWING_MAX_ROLL = np.radians(75.0)
+SEAWING_TURN_ROLLS = np.radians([15.0, 30.0, 45.0, 60.0, 75.0])
+_BATTERY_GAINS: dict = {}
+_BATTERY_CURVES: dict = {}
+
+
+def battery_curves(task, battery) -> dict:
+    """{phase: (SEAWING_TURN_ROLLS, omega3 (5,) [rad/s])}: the steady turn at each rotation of the
+    task's dive and climb (:func:`movingmass.control.heading.battery_turn_curve`); cached."""
+    from movingmass.control.heading import battery_turn_curve
+    key = (repr(task.params), repr(battery), repr(task.dive), repr(task.climb))
+    if key not in _BATTERY_CURVES:
+        _BATTERY_CURVES[key] = {p: (SEAWING_TURN_ROLLS, battery_turn_curve(
+            task.params, battery, float(g.mass_position[0] - battery.offset[0]), g.engine_volume, SEAWING_TURN_ROLLS))
+            for p, g in (("dive", task.dive), ("climb", task.climb))}
+    return _BATTERY_CURVES[key]
+
+
+def battery_gains(task, battery) -> dict:
+    """{phase: d omega3 / d gamma [rad/s per rad]} of the task's dive and climb glides with the
+    eccentric ``battery`` (:func:`movingmass.control.heading.battery_turn_gain` at each glide's
+    slide and engine volume: the Seawing's +0.0067 and +0.0030); cached per vehicle and glide."""
+    from movingmass.control.heading import battery_turn_gain
+    key = (repr(task.params), repr(battery), repr(task.dive), repr(task.climb))
+    if key not in _BATTERY_GAINS:
+        _BATTERY_GAINS[key] = {p: battery_turn_gain(task.params, battery, float(g.mass_position[0] - battery.offset[0]),
+                                                    g.engine_volume)
+                               for p, g in (("dive", task.dive), ("climb", task.climb))}
+    return _BATTERY_GAINS[key]
 
 
 def battery_heading_change(turn: float, duration: float = 200.0, seed: int = 0, depth_bottom: float = 80.0):
@@ -330,9 +387,6 @@ def make_policy(name: str, env, seed: int = 0, damping=DEFAULT_DAMPING):
     if name == "lqr":
         return SawtoothLQRPolicy(env.task)
     if name in ("pilot", "pilot_no_crab"):
-        if env.task.drives(env.physics) is not None:
-            raise ValueError(f"policy {name!r} does not fly a vehicle read by its mechanism yet (the "
-                             f"Seawing: docs/tasks.md, 'Roll against rudder'); vehicles it flies: {list(PILOT_VEHICLES)}")
         return WaypointPolicy(env.task, correct_current=name == "pilot")
     u_max = float(env.action_spec().maximum[0])
     params = env.task.params
