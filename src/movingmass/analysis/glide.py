@@ -45,6 +45,7 @@ from movingmass._linalg import quat_mul
 from movingmass.battery import EccentricBattery
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import State, case2_rhs, state_to_case2
+from movingmass.state import pitch_from_gravity
 
 __all__ = [
     "EccentricBattery",
@@ -61,6 +62,7 @@ __all__ = [
     "glide_eigenvalues",
     "glide_from_pitch",
     "glide_jacobian",
+    "jacobian_coordinates",
     "glide_quaternion",
     "holding_force",
     "shallowest_glide_angles",
@@ -609,33 +611,45 @@ def linearize_glide(params: VehicleParams, glide: SteadyGlide, step: float = 1e-
 # mirror symmetry. Each checks the other (tests/test_glide_control.py: the same 14 eigenvalues).
 # The coordinates of glide_jacobian: (q, Pi, P, r, P_mbar) of the full Case 2 state, i.e. its
 # components 3:19 (no position b, which no force depends on, and no engine volume, which the
-# engine holds).
+# engine holds). In a water column the buoyancy depends on the height b_z: glide_jacobian(...,
+# depth=True) then adds it in front, components (2, 3:19) (JACOBIAN_DEPTH_COORDINATES).
 JACOBIAN_SLICE = slice(3, 19)
+JACOBIAN_DEPTH_COORDINATES = np.r_[2, 3:19]
+
+
+def jacobian_coordinates(depth: bool = False):
+    """The components of the full Case 2 state that :func:`glide_jacobian` differentiates:
+    :data:`JACOBIAN_SLICE` (16), or with ``depth`` (b_z, q, Pi, P, r, P_mbar) (17)."""
+    return JACOBIAN_DEPTH_COORDINATES if depth else JACOBIAN_SLICE
 
 
 def glide_jacobian(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),
-                   step: float = 1e-7) -> np.ndarray:
-    """(16, 16) Jacobian [1/s] of the full reference vector field at ``glide``.
+                   step: float = 1e-7, depth: bool = False) -> np.ndarray:
+    """(16, 16) Jacobian [1/s] of the full reference vector field at ``glide``; (17, 17) with
+    ``depth``.
 
-    Coordinates: (q, Pi, P, r, P_mbar) of the Case 2 state (:data:`JACOBIAN_SLICE`). The mass is
-    driven by u = u_glide - K (r - r_p) - D r-dot (K, D (3,) [N/m], [N s/m]; zero: the constant
-    force of the glide, as a constant MuJoCo ctrl), the engine holds its volume. Central
-    differences of step ``step``.
+    Coordinates: (q, Pi, P, r, P_mbar) of the Case 2 state (:data:`JACOBIAN_SLICE`); with
+    ``depth``, the hull origin's height b_z [m] first (world z, up: the depth is -b_z), whose
+    row is b_z-dot = (R v)_z and whose column is the water column's buoyancy gradient (zero
+    without a column). The mass is driven by u = u_glide - K (r - r_p) - D r-dot (K, D (3,)
+    [N/m], [N s/m]; zero: the constant force of the glide, as a constant MuJoCo ctrl), the engine
+    holds its volume. Central differences of step ``step`` (b_z in m).
     """
     K, D = np.diag(np.asarray(K, dtype=float)), np.diag(np.asarray(D, dtype=float))
     arrays = params.arrays()
     y0 = state_to_case2(glide.state(), arrays)
     u0, r0 = np.asarray(glide.control), np.asarray(glide.mass_position)
+    coords = jacobian_coordinates(depth)
 
     def control(t, s):
         return u0 - K @ (s.mass_position - r0) - D @ s.mass_velocity
 
     def rate(x):
         y = y0.copy()
-        y[JACOBIAN_SLICE] = x
-        return case2_rhs(0.0, y, arrays, control)[JACOBIAN_SLICE]
+        y[coords] = x
+        return case2_rhs(0.0, y, arrays, control)[coords]
 
-    return _central_jacobian(rate, y0[JACOBIAN_SLICE], step)
+    return _central_jacobian(rate, y0[coords], step)
 
 
 def glide_eigenvalues(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),
@@ -902,7 +916,7 @@ def _spiral(params: VehicleParams, x, r_p, dv, depth) -> SteadySpiral:
     g0 = _gamma(x[4], x[5])
     base, rho_e = buoyancy_at(params, depth, g0)   # at the spiral's attitude (the engine's depth)
     m0 = base - rho_e * dv
-    theta, phi = float(-np.arcsin(np.clip(g0[0], -1.0, 1.0))), float(np.arctan2(g0[1], g0[2]))
+    theta, phi = float(pitch_from_gravity(g0)), float(np.arctan2(g0[1], g0[2]))
     gam = _gamma(theta, phi)
     speed = float(np.linalg.norm(v))
     down = float(gam @ v)                        # the velocity's component along gravity
@@ -923,7 +937,10 @@ def spiral_eigenvalues(params: VehicleParams, spiral: SteadySpiral, K=(0.0, 0.0,
     :func:`movingmass.control.laws.hold_mass`, u = u_spiral - K (r - r_p) - D r-dot (K, D (3,) [N/m],
     [N s/m]); the engine holds its volume. Central differences of step ``step``; the structural
     zero of |Gamma| (a Casimir) is dropped. Sorted by decreasing real part (the first is the
-    least stable mode).
+    least stable mode). In a water column whose buoyancy changes with depth the height b_z
+    is a state too (b_z-dot = -Gamma . v), adding the depth mode (docs/stability.md, "Glides in a
+    water column"): 15 eigenvalues instead of 14; a column whose buoyancy does not change there
+    (the height's column exactly zero) gives the 14 of no column, bit for bit.
     """
     from movingmass.params import case2_inertia
     from movingmass.reference.equations import case2_reduced_rhs, reduced_of
@@ -932,18 +949,28 @@ def spiral_eigenvalues(params: VehicleParams, spiral: SteadySpiral, K=(0.0, 0.0,
     arrays = params.arrays()
     x0 = reduced_of(state_to_case2(spiral.state(), arrays))
     u0, r0 = np.asarray(spiral.control), np.asarray(spiral.mass_position)
+    height = np.float64(-spiral.depth) if arrays.has_ocean else None
 
     def f(x):
         r = x[9:12]
-        rdot = np.linalg.solve(case2_inertia(arrays, r), np.concatenate([x[:6], x[12:]]))[6:]
+        rdot = np.linalg.solve(case2_inertia(arrays, r), np.concatenate([x[:6], x[12:15]]))[6:]
         u = u0 - K * (r - r0) - D * rdot
-        return case2_reduced_rhs(x, arrays, u, np.float64(spiral.engine_volume))[0]
+        if x.size == 15:
+            return case2_reduced_rhs(x, arrays, u, np.float64(spiral.engine_volume), height)[0]
+        dx, _, v = case2_reduced_rhs(x[:15], arrays, u, np.float64(spiral.engine_volume), x[15])
+        return np.concatenate([dx, [-(x[6:9] @ v)]])   # b_z-dot = (R v)_z = -Gamma . v
 
-    jac = np.empty((15, 15))
-    for j in range(15):
-        e = np.zeros(15)
-        e[j] = step
-        jac[:, j] = (f(x0 + e) - f(x0 - e)) / (2 * step)
+    def jacobian(x):
+        jac = np.empty((x.size, x.size))
+        for j in range(x.size):
+            e = np.zeros(x.size)
+            e[j] = step
+            jac[:, j] = (f(x + e) - f(x - e)) / (2 * step)
+        return jac
+
+    jac = jacobian(x0) if height is None else jacobian(np.concatenate([x0, [height]]))
+    if jac.shape[0] == 16 and not np.any(jac[:15, 15]):   # the buoyancy does not change with depth here
+        jac = jac[:15, :15]
     ev = np.linalg.eigvals(jac)
     ev = np.delete(ev, np.argmin(np.abs(ev)))
     return ev[np.argsort(-ev.real, kind="stable")]
