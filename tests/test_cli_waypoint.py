@@ -39,7 +39,7 @@ def test_bad_options_exit_2_with_one_line_before_the_flight(args, message, capsy
     assert rc == 2 and message in err and "\n" not in err, err
 
 
-@pytest.mark.parametrize("vehicle", ["rogue", "slocum"])
+@pytest.mark.parametrize("vehicle", ["rogue", "slocum", "seawing"])
 def test_the_vehicle_flies_its_own_route_for_its_own_episode(vehicle, monkeypatch, capsys):
     """Without --seconds, --vehicle flies that vehicle's route (tasks.glider.WAYPOINT_ROUTES: its
     legs and episode), the episode handed to the task that the pilot flies."""

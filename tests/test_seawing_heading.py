@@ -104,11 +104,31 @@ def test_the_seawing_turns_by_battery_roll_as_its_heading_law_asks(turn_deg):
     assert np.max(e * np.sign(turn_deg)) < np.radians(0.1)   # no overshoot past the heading
 
 
+def test_the_battery_roll_autopilot_inverts_the_steady_turn_curve():
+    """With curves, the rotation asked for is the curve's inverse (linear between its points, from
+    the origin to the first, odd in the turn rate), clipped at max_roll; max_rate is the curve's
+    at max_roll; a curve that does not rise, or of the other sign than the gain, is refused."""
+    rolls, rates = np.radians([15.0, 30.0, 45.0]), np.array([0.001, 0.0025, 0.0045])
+    law = HeadingLaw(tau=10.0, max_rate=0.01)
+    ap = BatteryRollAutopilot({"climb": 0.003}, law, max_roll=rolls[-1], curves={"climb": (rolls, rates)})
+    assert ap.max_rate("climb") == 0.0045
+    assert ap.roll("climb", 10.0 * 0.0025, 0.0) == pytest.approx(rolls[1], rel=1e-12)
+    assert ap.roll("climb", -10.0 * 0.00175, 0.0) == pytest.approx(-np.radians(22.5), rel=1e-12)
+    assert ap.roll("climb", 10.0 * 0.0005, 0.0) == pytest.approx(np.radians(7.5), rel=1e-12)
+    assert ap.roll("climb", 2.0, 0.0) == pytest.approx(rolls[-1])       # beyond the curve: max_roll
+    down = BatteryRollAutopilot({"climb": -0.003}, law, max_roll=rolls[-1], curves={"climb": (rolls, -rates)})
+    assert down.roll("climb", 10.0 * 0.0025, 0.0) == pytest.approx(-rolls[1], rel=1e-12)   # r_c / gain's sign
+    for bad in ((rolls, rates[::-1]), (rolls, -rates), (rolls[::-1], rates), (rolls + 1.0, rates)):
+        with pytest.raises(ValueError, match="curve must rise"):
+            BatteryRollAutopilot({"climb": 0.003}, law, max_roll=rolls[-1], curves={"climb": bad})
+
+
+@pytest.mark.slow   # ~6 s: the 14 steady spirals of the gains and curves
 def test_the_waypoint_pilot_flies_the_seawing_on_its_battery(env):
     """make_policy("pilot") on the Seawing: the battery's rotation turns (BatteryRollAutopilot, the
     dive's and the climb's own d omega3 / d gamma), its slide flies the glides
     (EccentricBatteryServo), pump first at SEAWING_PITCH_FRACTION; the turning circle the pursuit
-    avoids is the slower phase's: the climb's gain x SEAWING_MAX_ROLL (no rotation clipped), radius
+    avoids is the slower phase's: the climb's steady turn at SEAWING_MAX_ROLL, radius
     1.2 U / r_max; the action is the mechanism's (slide force, hinge torque, pump rate)."""
     from movingmass.control.heading import BatteryRollAutopilot, Rudder, RudderAutopilot
     from movingmass.control.waypoint import WaypointPilot
@@ -117,7 +137,17 @@ def test_the_waypoint_pilot_flies_the_seawing_on_its_battery(env):
     assert isinstance(pilot.steer, BatteryRollAutopilot) and isinstance(pilot.servo, EccentricBatteryServo)
     gains = pilot.steer.gains
     assert 0.0060 < gains["dive"] < 0.0075 and 0.0025 < gains["climb"] < 0.0035
-    assert pilot.max_rate == pytest.approx(gains["climb"] * baselines.SEAWING_MAX_ROLL, rel=1e-12)
+    # the climb's steady spiral at 75 deg (omega3 grows faster than linearly in gamma: the
+    # slope's line gives 0.0039 rad/s there), the dive's turning faster at every rotation
+    rolls, climb = baselines.battery_curves(env.task, pilot.servo.battery)["climb"]
+    assert rolls[-1] == baselines.SEAWING_MAX_ROLL and pilot.max_rate == abs(climb[-1])
+    assert 0.0050 < pilot.max_rate < 0.0065 and pilot.max_rate > gains["climb"] * baselines.SEAWING_MAX_ROLL * 1.3
+    assert pilot.steer.max_rate("dive") > pilot.steer.max_rate("climb")
+    # the rotation asked for is the curve's inverse: at the climb's curve point of 45 deg, 45 deg
+    r45 = abs(climb[2])
+    law = pilot.steer.law
+    assert pilot.steer.roll("climb", law.tau * r45, 0.0) == pytest.approx(rolls[2], rel=1e-12)
+    assert pilot.steer.roll("climb", -law.tau * r45, 0.0) == pytest.approx(-rolls[2], rel=1e-12)
     u = env.task.dive.speed * np.cos(env.task.dive.glide_angle)
     assert pilot.turn_radius == pytest.approx(baselines.RUDDER_TURN_MARGIN * u / pilot.max_rate, rel=1e-12)
     assert pilot.inflection.pitch_fraction == baselines.SEAWING_PITCH_FRACTION

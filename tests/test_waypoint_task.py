@@ -217,7 +217,8 @@ def sawtooth_of_route(seconds: float = 600.0, vehicles=("rogue", "slocum")) -> d
     """The ways of turning compared (docs/tasks.md, "Roll against rudder"): each vehicle's
     baseline pilot on its default route, seed 0, for ``seconds``; time per cycle [s], depth
     overshoot past the band after its first bottom and top [m] (|miss|, max), the first two
-    misses, the slowest speed through the water [m/s], the waypoints reached."""
+    misses, the slowest speed through the water [m/s], the waypoints reached, every miss [m]
+    (past the edge positive, short negative) in the order flown."""
     from test_inflection import turn_arounds
     out = {}
     for vehicle in vehicles:
@@ -233,7 +234,8 @@ def sawtooth_of_route(seconds: float = 600.0, vehicles=("rogue", "slocum")) -> d
                         "overshoot_bottom_m": float(np.abs(over[bottom & late]).max()),
                         "overshoot_top_m": float(np.abs(over[~bottom & late]).max()),
                         "first_overshoot_m": [float(over[bottom][0]), float(over[~bottom][0])],
-                        "speed_min_m_s": float(speed[t > 10.0].min()), "reached": len(task.arrival_times)}
+                        "speed_min_m_s": float(speed[t > 10.0].min()), "reached": len(task.arrival_times),
+                        "misses_m": over.tolist()}
     return out
 
 

@@ -1,11 +1,11 @@
-"""``movingmass render-waypoint``: a glider (ROGUE, or the Slocum) flying its glider/waypoint route
+"""``movingmass render-waypoint``: a glider (ROGUE, the Slocum or the Seawing) flying its glider/waypoint route
 (tasks.glider.WAYPOINT_ROUTES: legs scaled to its turn) through a current with a baseline pilot,
 its numbers, and a video of the track seen from above.
 
 The dm_control task ``glider/waypoint`` (movingmass.tasks.glider) runs in MuJoCo with the baseline
 of movingmass.tasks.baselines: pump-first inflections, a heading autopilot (ROGUE rolls, the
-Slocum turns with its rudder), the crab into the current (``--no-crab``: the line-of-sight
-course alone); every control step is recorded. Prints, per leg, the time to its waypoint and the track error (the
+Slocum turns with its rudder, the Seawing by rotating its eccentric battery), the crab into the
+current (``--no-crab``: the line-of-sight course alone); every control step is recorded. Prints, per leg, the time to its waypoint and the track error (the
 signed distance from the leg's line, positive to starboard; docs/tasks.md), and writes a video
 from a camera above the route (the legs, the arrival circles, the traced track). Exit status 1
 if a waypoint was not reached.
@@ -23,7 +23,7 @@ from movingmass._progress import bar
 from movingmass.cli.report import print_summary
 from movingmass.cli.sawtooth import check_flight
 
-VEHICLES = ("rogue", "slocum")
+VEHICLES = ("rogue", "slocum", "seawing")
 
 
 def register(sub) -> None:
@@ -34,7 +34,8 @@ def register(sub) -> None:
     p.add_argument("-o", "--out", type=Path, default=Path("renders/waypoint.mp4"),
                    help="video, .mp4 or .gif (default renders/waypoint.mp4)")
     p.add_argument("--vehicle", choices=VEHICLES, default="rogue",
-                   help="rogue (turns by rolling, the default) or slocum (turns with its rudder)")
+                   help="rogue (turns by rolling, the default), slocum (turns with its rudder) or seawing "
+                        "(turns by rotating its eccentric battery)")
     p.add_argument("--no-crab", action="store_true", help="steer the line-of-sight course without the crab into the current")
     p.add_argument("--seconds", type=float, help="episode limit [s] (default: the vehicle's route's "
                                                   "episode, tasks.glider.WAYPOINT_ROUTES)")
@@ -100,7 +101,8 @@ def run(args) -> int:
     pilot = "pilot_no_crab" if args.no_crab else "pilot"
     with bar("flying the route", enabled=not args.json and sys.stderr.isatty(), unit="step") as progress:
         t, states, _, _, observations = baselines.record_episode(env, baselines.make_policy(pilot, env), progress)
-    summary = {"vehicle": args.vehicle, "steering": "rudder" if task.rudder_limit else "roll",
+    steering = "rudder" if task.rudder_limit else "battery roll" if task.drives(env.physics) is not None else "roll"
+    summary = {"vehicle": args.vehicle, "steering": steering,
                "crab": not args.no_crab, **route_summary(task, t, states, observations)}
     if not args.no_video:
         summary["wrote"] = [str(_video(args, settings, task, t, states, observations))]

@@ -53,9 +53,6 @@ __all__ = ["compass_angle", "compass_vector", "right_normal", "course_to_leg", "
 # a radius of >= 9 m at the heading loop's 0.02 rad/s: a shorter look-ahead would ask for
 # turns it cannot make; 20 m brings it back from a 5 m error within ~1.5 look-aheads.
 DEFAULT_LOOKAHEAD = 20.0
-# A battery-roll autopilot holds the battery unrotated through each inflection, until the pitch is
-# within this of the new glide's [rad].
-CENTRED_PITCH = np.radians(10.0)
 
 
 def compass_vector(angle) -> np.ndarray:
@@ -188,7 +185,6 @@ class WaypointPilot:
         self.capture_radius = float(capture_radius)
         self._turn = 0      # the pursuit's committed turn direction (pursuit_course)
         self.ground_course = bool(ground_course)
-        self._centred = False   # a battery-roll autopilot's rotation held at zero (an inflection)
         if servo is not None and isinstance(steer, RollAutopilot):
             raise ValueError("a pitch servo flies a rudder vehicle's glides; a rolling one turns with its regulators")
         from movingmass.control.pitch import EccentricBatteryServo
@@ -248,15 +244,7 @@ class WaypointPilot:
                                                 engine_reference=reference)
             delta = None
         elif isinstance(self.steer, BatteryRollAutopilot):   # the battery's slide pitches, its rotation turns
-            # the rotation centred through the inflection: from the pump's start until the pitch
-            # is within CENTRED_PITCH of the new glide's (a pitch-over with the battery rolled
-            # kicks the heading the wrong way: docs/tasks.md, "Roll against rudder")
-            theta = float(np.arcsin(np.clip(-g[0], -1.0, 1.0)))
-            if inf.stage == "pumping":
-                self._centred = True
-            elif self._centred and abs(theta - lqr.glide.pitch) < CENTRED_PITCH:
-                self._centred = False
-            gamma = 0.0 if self._centred else self.steer.roll(inf.flying, psi_d, psi)
+            gamma = self.steer.roll(inf.flying, psi_d, psi)
             u, own = self.servo.command_from(lqr.glide, gamma, gravity, angular_velocity, mass_position,
                                              mass_velocity, engine_volume, pump=rate)
             delta = None

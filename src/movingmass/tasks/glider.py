@@ -386,9 +386,10 @@ def route_waypoints(leg: float) -> tuple:
 # radii R = U / r_max (its heading loop's hardest turn), so that every corner is flown as the
 # same mission whatever the vehicle: ROGUE's R 8.7 m (roll, 0.02 rad/s at 0.173 m/s), 30 m legs
 # in 1000 s (the route takes ~950 s); the Slocum's R 34 m (rudder, 0.0080 rad/s at 0.27 m/s),
-# 100 m legs; the Seawing's R 49 m (battery roll, 0.005 rad/s at 0.246 m/s), 150 m legs
-# (provisional: its climb turns slower than its dive). A task's explicit waypoints= and the
-# factory's time_limit= win.
+# 100 m legs; the Seawing's R 42 m (battery roll: its slower phase, the climb, turns 0.0058 rad/s
+# at its 75 deg rotation, at 0.246 m/s), 150 m legs (3.6 R; on 126 m, 3 R, its last corner
+# comes within 1.7 m of the 50 m track window) in 3600 s (the route takes 3412 s; the flight
+# commands record at most 3600 s). A task's explicit waypoints= and the factory's time_limit= win.
 WAYPOINT_ROUTES = {"rogue": (30.0, 1000.0),
                    "slocum": (100.0, 3000.0),
                    "seawing": (150.0, 3600.0)}
