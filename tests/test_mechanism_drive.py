@@ -218,12 +218,14 @@ def test_in_a_column_mujoco_and_the_reference_part_by_the_hold_s_compliance(tmp_
     assert gaps[0] < 1e-6 and 3.2 < gaps[0] / gaps[1] < 4.8, gaps
 
 
-def test_a_mechanism_scenario_pumps_in_mujoco_and_the_reference_refuses_the_motor_battery(tmp_path, capsys):
+def test_a_mechanism_scenario_pumps_in_mujoco_and_the_reference_stops_at_the_joint_limit(tmp_path, capsys):
     # models/seawing read by its mechanism (no "vehicle"): its engine (actuator "pump" on the
     # hull's site) is read into the summary, so controller.pump_rate applies. The triangular rate
     # gives the closed-form volume (RK4 exact on the quadratic pieces: round-off, 1e-15 m^3).
-    # The several-mass reference pumps too (tests/test_mechanism_reference.py), but it has no
-    # slide-and-hinge body under motors: refused in one line naming the body, not flown wrong.
+    # The several-mass reference pumps too (tests/test_mechanism_reference.py), but here the
+    # battery, started 0.2 m aft of its balance with no force on it, slides to the end of its
+    # slide (-0.1 m) within 1 s, where MuJoCo's limit stops it and the reference has none: it
+    # stops in one line naming the joint (exit 3), not flown wrong.
     data = {"name": "pumping", "model": "seawing",
             "initial": {"quaternion": [0.0, 1.0, 0.0, 0.0], "velocity": [0.3, 0.0, 0.0],
                         "masses": {"battery": {"joints": [0.2, 0.0]}}},
@@ -241,4 +243,5 @@ def test_a_mechanism_scenario_pumps_in_mujoco_and_the_reference_refuses_the_moto
     capsys.readouterr()
     rc = main(["simulate", "--scenario", str(path), "--model", "reference", "--out", str(tmp_path / "r.npz")])
     err = capsys.readouterr().err
-    assert rc == 2 and "'battery' (slide_hinge" in err and len(err.strip().splitlines()) == 1, err
+    assert rc == 3 and "joint 'battery_slide'" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "r.npz").exists()

@@ -194,3 +194,31 @@ def test_a_pump_on_a_mechanism_without_an_engine_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "pump_rate" in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_seawing_read_by_its_mechanism_flies_the_reference_in_a_current_with_its_pump(tmp_path):
+    # models/seawing with no "vehicle": its battery, a rigid body on a slide and a hinge under two
+    # motors (ctrl 0 here: it swings freely, a pendulum about the long axis from 0.3 rad), is the
+    # reference's JointMass with its full inertia, so the two models are the same equations, like
+    # with like: RK4 at 1 ms against DOP853 at 1e-12 in the frame of the water, 0.05 m/s toward
+    # -y, the pump a triangle up to 1e-5 m^3/s and back in 0.5 s. Bounds as above, 1e-10 m (rad,
+    # m/s) and 1e-11 m^3; measured 8.0e-13 m (hull), 5.4e-14 (quaternion), 6.3e-13 m (battery),
+    # 5.9e-12 m/s, 4.3e-13 m^3. Not vacuous: the battery moves 7.5e-3 m, its hinge 0.65 rad.
+    data = {"name": "seawing", "model": "seawing",
+            "initial": {"quaternion": [0.0, 1.0, 0.0, 0.0], "velocity": [0.3, 0.0, 0.0],
+                        "masses": {"battery": {"joints": [0.401672, 0.3]}}},
+            "controller": {"setpoints": {"battery": [0.0, 0.0]},
+                           "pump_rate": [[0.0, 0.0], [0.25, 1e-5], [0.5, 0.0]]},
+            "environment": {"current": [0.0, -0.05, 0.0]},
+            "t_final": 0.5, "dt": 0.001}
+    path = tmp_path / "seawing.json"
+    path.write_text(json.dumps(data))
+    sc = load_scenario(path)
+    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
+    for key in ("position", "quaternion", "mass_position", "velocity"):
+        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
+    key = "internal/battery/position"
+    assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10
+    assert np.abs(a.states.engine_volume - b.states.engine_volume).max() < 1e-11
+    assert np.abs(b.internal[key][-1] - b.internal[key][0]).max() > 5e-3
+    assert np.ptp(a.internal["internal/battery/joints"][:, 1]) > 0.5

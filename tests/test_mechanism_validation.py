@@ -477,3 +477,81 @@ def test_current_is_a_change_of_frame_on_the_seawing_for_20s():
     diff = _check_frame_change(20.0)
     print("seawing frame change, 20 s: position %.3e m, orientation %.3e rad, hull velocity %.3e m/s, "
           "joints %.3e, joint and angular velocities %.3e, dV %.3e" % diff)
+
+
+# ----- the shipped Seawing's battery as a rigid body on its joints, under its motors --------------
+# Like with like with the battery's full rigid inertia: the reference's JointMass (its slide and
+# hinge coordinates, Lagrange's equations in them) against MuJoCo's body on the same joints, both
+# driven by the same PD law on the joints (the motors' ctrl in MuJoCo, the JointMass's drive in
+# the reference), along the path above.
+SW_GAINS = np.array([2000.0, 20.0]), np.array([200.0, 2.0])   # (N/m, N m/rad), (N s/m, N m s/rad)
+
+
+def _seawing_drive(t, q, qd):
+    """(force along the slide [N], torque about the hinge [N m]) pulling the joints to the path."""
+    q_ref, qd_ref, _ = _seawing_joint_path(t)
+    return -SW_GAINS[0] * (q - q_ref) - SW_GAINS[1] * (qd - qd_ref)
+
+
+def _seawing_motor_runs(t_end, current=None, pump=None):
+    from movingmass.mujoco.mechanism import reference_system
+    from movingmass.mujoco.model import MODELS_DIR
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "seawing" / "seawing.xml"))
+    mech = read_mechanism(m)
+    battery = mech["battery"]
+    assert [j.kind for j in battery.joints] == ["slide", "hinge"]   # qpos order = the JointMass's (x, theta)
+    _, system = reference_system(m, joints=("battery",))
+    b, q, omega, v = _seawing_initial()
+    q0, qd0, _ = _seawing_joint_path(0.0)
+    t = np.linspace(0.0, t_end, int(round(t_end / 0.5)) + 1)
+    ref = mm.trajectory(system, mm.MassesState(b, q, omega, v, np.zeros((1, 3)), np.zeros((1, 3)), 0.0,
+                                               q0[None], qd0[None]), t,
+                        pump=None if pump is None else (lambda t_, s: pump(t_)), current=current,
+                        drive=lambda t_, s: _seawing_drive(t_, s.joint_positions[0], s.joint_velocities[0])[None])
+
+    m.opt.wind = np.zeros(3) if current is None else current
+    d = mujoco.MjData(m)
+    _set_hull(m, mech, d, b, q, omega, v)
+    d.qpos[battery.qpos], d.qvel[battery.dofs] = q0, qd0
+    motors = [next(a for a in battery.actuators if a.joint == j.name) for j in battery.joints]
+    assert all(a.kind == "motor" for a in motors)
+    engine = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "pump")
+    largest = [0.0]
+
+    def stage(m_, d_):
+        u = _seawing_drive(d_.time, d_.qpos[battery.qpos], d_.qvel[battery.dofs])
+        largest[0] = max(largest[0], float(np.abs(u).max()))
+        for k, act in enumerate(motors):
+            d_.ctrl[act.id] = u[k] / act.gear
+        if pump is not None:
+            d_.ctrl[engine] = pump(d_.time)
+
+    hull = _hull_of(mech)
+    got = _run(m, d, stage, t, lambda d_: (*hull(d_), mech.positions(d_), float(d_.act[m.actuator_actadr[engine]])))
+    assert largest[0] < 200.0   # inside the motors' ctrlrange: MuJoCo clamps beyond it
+    return ref, got
+
+
+# Bounds as for the servo-driven runs: 1e-8 m and rad, dV 1e-11 m^3. Measured over 20 s (slow
+# tier, printed): still water hull 2.7e-12 m, 1.2e-12 rad, battery 1.6e-11 m; in the current
+# with the pump 1.0e-11 m, 1.2e-11 rad, battery 1.6e-11 m, dV 2.1e-17 m^3 (the PD law's 13.5
+# rad/s on the 11 kg slide is the fastest motion: RK4's (omega dt)^4). The margins are ~1e3.
+@pytest.mark.parametrize("case", ["still", "current_and_pump"])
+def test_seawing_battery_on_its_motors_matches_the_joint_mass_for_half_a_second(case):
+    kw = {} if case == "still" else SEAWING_CASES[case]
+    ref, got = _seawing_motor_runs(0.5, **kw)
+    pos, ang, mass, dv = _compare_all(ref, got)
+    assert max(pos, mass) < 1e-8 and ang < 1e-8 and dv < 1e-11, (pos, ang, mass, dv)
+    # Not vacuous: the battery moved on both joints (measured: slid 3.0e-2 m, rolled 7.6e-2 rad).
+    assert np.abs(ref[-1].joint_positions - ref[0].joint_positions).min() > 1e-2
+
+
+@pytest.mark.slow  # ~1 min each: 20 s of DOP853 on the 13.5 rad/s law in Python, and of MuJoCo
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("case", ["still", "current_and_pump"])
+def test_seawing_battery_on_its_motors_matches_the_joint_mass_for_20s(case):
+    kw = {} if case == "still" else SEAWING_CASES[case]
+    pos, ang, mass, dv = _compare_all(*_seawing_motor_runs(20.0, **kw))
+    print(f"seawing on motors, {case}, 20 s: hull {pos:.3e} m, {ang:.3e} rad, battery {mass:.3e} m, "
+          f"dV {dv:.3e} m^3")
+    assert max(pos, mass) < 1e-8 and ang < 1e-8 and dv < 1e-11, (pos, ang, mass, dv)

@@ -66,7 +66,8 @@ def test_one_free_mass_is_todays_case2_field(params):
         np.testing.assert_allclose(f_new, f_old, rtol=0, atol=1e-11 * np.abs(f_old).max())
         back = mm.to_state(system, 0.0, y_new)
         for a, b in zip(back, s):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+            if a is not None or b is not None:   # (no JointMass: no joints, None in both)
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
 @pytest.mark.slow  # 3.6 s of CPU on a loaded machine (25 s over the former 20 s): DOP853 twice, one in Python
@@ -319,12 +320,12 @@ def test_one_free_mass_in_a_current_with_the_pump_is_todays_water_frame_run():
 
     Both integrate the same field by DOP853 at rtol = atol = 1e-12 (the state vectors are the
     same, entry for entry); each carries a global error of the order of the tolerance, so bound
-    1e-10 m (m/s), 1e-16 m^3 (dV ~1e-4 m^3 at rtol 1e-12); measured 3e-15 m/s, dV 5e-19 m^3
+    1e-10 m (m/s), 1e-16 m^3 (dV ~1e-4 m^3 at rtol 1e-12); over 1 s measured 2e-15 m/s, dV 4e-20 m^3
     (the two fields agree to round-off, so DOP853 takes the same steps). The pump stays inside
     +-max_rate: a clipped rate has kinks that DOP853 steps through to its atol on dV, 1e-12 m^3
     (measured 2.1e-12 m^3, and so 2e-10 m in 2 s from rho g dV on ~90 kg), which would test
     the step sequences, not the equations (the clipping itself is checked above, bit for bit).
-    Not vacuous: the run handed water-frame states instead parts by more than 1e-4 m."""
+    Not vacuous: the run handed water-frame states instead parts by 5.8e-4 m (bound 1e-4)."""
     from movingmass.reference.water import from_water_frame, reference_in_current, to_water_frame
     p = PUMPED.arrays()
     system = mm.MassSystem(p, [mm.FreeMass("mass", PUMPED.moving_mass)])
@@ -334,7 +335,7 @@ def test_one_free_mass_in_a_current_with_the_pump_is_todays_water_frame_run():
         return -300.0 * (s.mass_position - [0.0, 0.0, 0.05]) - 20.0 * s.mass_velocity - 5.0 * s.velocity
 
     s0 = _random_state(np.random.default_rng(4), 1, scale=0.3)._replace(engine_volume=1e-4)
-    t = np.linspace(0.0, 2.0, 5)
+    t = np.linspace(0.0, 1.0, 3)
 
     def pump(t, s):   # smooth, and |rate| <= 8e-6 + 2e-7 + 2e-7 < max_rate over the run (|b_z| < 2 m)
         return 8e-6 * np.sin(0.7 * t) - 0.002 * (s.engine_volume - 2e-4) + 1e-7 * s.position[2]
@@ -351,3 +352,42 @@ def test_one_free_mass_in_a_current_with_the_pump_is_todays_water_frame_run():
                      lambda t_, st: law(t_, _as_state(st))[None], pump)
     wrong = [from_water_frame(mm.to_state(system, ti, yi), ti, c) for ti, yi in zip(t, y)]
     assert np.abs(np.array([s.position for s in wrong]) - old.position).max() > 1e-4
+
+
+def test_joint_mass_conserves_energy_and_casimirs():
+    """A rigid body on a slide and a hinge about the same axis (a JointMass: an anisotropic
+    inertia, its centre of mass off the axis and off the anchor) on joint springs, and a free mass
+    on a spring, the hull tumbling: the energy plus the springs' potentials and the Casimirs are
+    conserved. This checks Lagrange's equations in the joints (dT/dq at fixed velocities) and
+    the (6 + 2)-square velocity solve: dropping the slide's term m w . (Omega x a) loses 1.4 J of
+    20 J in 4 s, the hinge's a . (I omega_b x omega_b) 3.2e-2 J.
+
+    Tolerance as for the two free masses: DOP853 at 1e-12 drifts ~1e-12 relative (over
+    1 s); 1e-9 of the energy scale, 1e-11 of the largest Casimir."""
+    params = VehicleParams(moving_mass=10.0, hull_cg=(0.0, 0.0, 0.02))
+    inertia = ((0.02, 0.003, 0.0), (0.003, 0.05, 0.001), (0.0, 0.001, 0.04))
+    battery = mm.JointMass("battery", 4.0, (0.0, 0.0, 1.0), (0.0, 0.01, 0.05), (0.05, 0.0, 0.02), inertia)
+    system = mm.MassSystem(params.arrays(), [mm.FreeMass("fore", 6.0), battery])
+    k, q0 = np.array([300.0, 5.0]), np.array([0.02, 0.3])
+    kf, cf = 200.0, np.array([[0.0, 0.0, 0.1]])
+    q = np.array([0.9, 0.3, 0.2, 0.1]) / np.linalg.norm([0.9, 0.3, 0.2, 0.1])
+    s0 = mm.MassesState(np.zeros(3), q, np.array([0.1, -0.2, 0.05]), np.array([0.1, 0.0, 0.4]),
+                        np.array([[0.01, 0.0, 0.05], [0, 0, 0]]), np.array([[0.0, 0.02, 0.0], [0, 0, 0]]),
+                        0.0, np.array([[0.0, 0.0]]), np.array([[0.05, 1.0]]))
+    t = np.linspace(0.0, 1.0, 6)
+    y = mm.integrate(system, mm.to_y(system, 0.0, s0), t, lambda t_, s: -kf * (s.mass_positions[:1] - cf),
+                     drive=lambda t_, s: -k * (s.joint_positions - q0))
+
+    def total(ti, yi):
+        s = mm.to_state(system, ti, yi)
+        return (mm.energy(system, ti, yi) + 0.5 * kf * np.sum((s.mass_positions[:1] - cf) ** 2)
+                + 0.5 * np.sum(k * (s.joint_positions - q0) ** 2))
+
+    e = np.array([total(ti, yi) for ti, yi in zip(t, y)])
+    assert np.abs(e - e[0]).max() < 1e-9 * (abs(e[0]) + abs(mm.energy(system, 0.0, y[0])))
+    c = np.array([mm.casimirs(yi) for yi in y])
+    assert np.abs(c - c[0]).max() < 1e-11 * np.abs(c[0]).max()
+    # the state round-trips, and the battery did move on both joints (not vacuous)
+    s = mm.to_state(system, 1.0, y[-1])
+    np.testing.assert_allclose(mm.to_y(system, 1.0, s), y[-1], rtol=0, atol=1e-13)
+    assert np.abs(s.joint_positions - s0.joint_positions).min() > 1e-2

@@ -9,6 +9,9 @@ are the reference's, with no MuJoCo. What the reference can hold:
   point mass at the centre of mass its joints give at the set-points (an ideal servo: MuJoCo's
   servo sags from it by load / kp), which must also be where ``initial.masses`` starts it, at rest;
 - a body on three slides with motors at constant forces: a free point mass pushed by them;
+- a body on a slide and a hinge about the same axis (the eccentric battery) with a motor on each
+  joint at constant ctrl: a rigid body on those joints (a JointMass, its full inertia), pushed
+  along the slide and turned about the hinge by them, started at ``initial.masses``;
 - fixed bodies (merged into the hull) and control surfaces, a hinged one at its servo's set-point
   if that is 0 (where MuJoCo starts it: ``initial.masses`` names no surface);
 - the MJCF's buoyancy engine pumped by ``controller.pump_rate`` (or ``engine_volume_schedule``),
@@ -48,8 +51,10 @@ def _joints_of(masses: dict, name: str, key: str, k: int) -> np.ndarray:
 
 
 def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
-    """(VehicleParams, MassSystem, initial (positions (n, 3), velocities (n, 3)) of the system's
-    masses, constant forces (n_free, 3)) of the model with the scenario's fields."""
+    """(mechanism, VehicleParams, MassSystem, initial (positions (n, 3), velocities (n, 3)) of the
+    system's masses and (joints, joint velocities) (n_joint, 2) of its JointMasses (None without),
+    (constant forces (n_free, 3), constant drive (n_joint, 2))) of the model with the scenario's
+    fields."""
     from movingmass.mujoco.mechanism import read_mechanism, reference_system
 
     mech = read_mechanism(m)
@@ -59,7 +64,7 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
         d.qpos[b.qpos] = _joints_of(masses, b.name, "joints", len(b.joints))
     mujoco.mj_kinematics(m, d)
     start = dict(zip(mech.names, mech.positions(d)))
-    paths, free, r0, v0 = {}, {}, {}, {}
+    paths, free, r0, v0, joint = {}, {}, {}, {}, {}
     for b in mech.moving:
         kinds = [a.kind for a in b.actuators]
         q0 = _joints_of(masses, b.name, "joints", len(b.joints))
@@ -85,11 +90,18 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
             free[b.name] = u
             axes = np.array([R.T @ d.xaxis[j.id] for j in b.joints])
             v0[b.name] = axes.T @ qd0
+        elif (b.kind == "slide_hinge" and kinds == ["motor"] * 2
+              and sorted(a.joint for a in b.actuators) == sorted(j.name for j in b.joints)):
+            # (slide, hinge) order, the JointMass's (x, theta): the joints' forces gear * gain * ctrl
+            order = [next(k for k, j in enumerate(b.joints) if j.kind == kind) for kind in ("slide", "hinge")]
+            force = {a.joint: a.gear * float(m.actuator_gainprm[a.id, 0]) * ctrl.get(a.id, 0.0)
+                     for a in b.actuators}
+            joint[b.name] = (np.array([force[b.joints[k].name] for k in order]), q0[order], qd0[order])
         else:
             raise ValueError(f"scenario.model: internal body {b.name!r} ({b.kind}, actuators "
                              f"{[(a.name, a.kind) for a in b.actuators]}) is not in the reference: it "
                              f"holds bodies on position servos and moves point masses on three slides "
-                             f"with motors (use --model mujoco)")
+                             f"and slide-and-hinge bodies with motors (use --model mujoco)")
     deflections = {}
     for s in mech.surfaces:
         for a in s.actuators:
@@ -101,14 +113,18 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
                 raise ValueError(f"scenario.controller.setpoints.{a.name}: the reference holds surface "
                                  f"{s.name!r} at its set-point from the start, where MuJoCo's starts "
                                  f"at 0 and turns; only a set-point 0 is the same vehicle in both")
-    params, system = reference_system(m, paths=paths, deflections=deflections)
+    params, system = reference_system(m, paths=paths, deflections=deflections, joints=tuple(joint))
     n = len(system.masses)
     rs, rds = np.zeros((n, 3)), np.zeros((n, 3))
     for i, x in enumerate(system.masses):
         rs[i] = start[x.name]
         rds[i] = v0.get(x.name, np.zeros(3))
     forces = np.array([free[system.masses[i].name] for i in system.free]).reshape(-1, 3)
-    return mech, params, system, (rs, rds), forces
+    names = [system.masses[i].name for i in system.joint]
+    drive = np.array([joint[k][0] for k in names]).reshape(-1, 2)
+    jq = np.array([joint[k][1] for k in names]).reshape(-1, 2) if names else None
+    jqd = np.array([joint[k][2] for k in names]).reshape(-1, 2) if names else None
+    return mech, params, system, (rs, rds, jq, jqd), (forces, drive)
 
 
 def _one_mass_state(system, s: mm.MassesState) -> State:
@@ -118,6 +134,26 @@ def _one_mass_state(system, s: mm.MassesState) -> State:
     return State(s.position, s.quaternion, s.angular_velocity, s.velocity,
                  np.einsum("i,...ij->...j", w, s.mass_positions) / w.sum(),
                  np.einsum("i,...ij->...j", w, s.mass_velocities) / w.sum(), s.engine_volume)
+
+
+def _check_joint_ranges(mech, system, t, jq) -> None:
+    """SimulationDiverged if a JointMass's slide or hinge left its joint's range (MuJoCo's limit,
+    which the reference, with no walls, does not have) at a sample: past it the two are different
+    models (checked at the samples, as the one-mass check_mass_in_box)."""
+    from movingmass.errors import SimulationDiverged
+    for j, i in enumerate(system.joint):
+        body = mech[system.masses[i].name]
+        for k, kind in enumerate(("slide", "hinge")):
+            joint = next(x for x in body.joints if x.kind == kind)
+            lo, hi = joint.range
+            outside = (jq[:, j, k] < lo) | (jq[:, j, k] > hi)
+            if np.any(outside):
+                n = int(np.argmax(outside))
+                raise SimulationDiverged(
+                    f"internal body {body.name!r} reached the end of joint {joint.name!r} (range "
+                    f"[{lo:.6g}, {hi:.6g}]) at t = {t[n]:.6g} s, at {jq[n, j, k]:.6g} (reference): past it "
+                    f"the reference (no joint limits) and MuJoCo are different models; start or drive "
+                    f"the body so that it stays inside, shorten t_final, or use --model mujoco")
 
 
 def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
@@ -131,16 +167,20 @@ def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
     (:func:`movingmass.reference.masses.trajectory`); the pump is handed the ground-frame State.
 
     Raises ValueError naming the field for what the reference cannot hold (module docstring);
-    SimulationDiverged if the integration fails.
+    SimulationDiverged if the integration fails or a slide-and-hinge body leaves its joints' ranges.
     """
-    mech, params, system, (rs, rds), forces = _build(model, scenario.masses, scenario.controller.setpoints)
+    mech, params, system, (rs, rds, jq, jqd), (forces, drive) = _build(model, scenario.masses,
+                                                                         scenario.controller.setpoints)
     ini = scenario.initial
     t = scenario.times
     scenario_pump = scenario.controller.build_pump()
     pump = None if scenario_pump is None else (lambda t_, s: scenario_pump(t_, _one_mass_state(system, s)))
     out = mm.trajectory(system, mm.MassesState(ini.position, ini.quaternion, ini.angular_velocity,
-                                               ini.velocity, rs, rds, float(ini.engine_volume)),
-                        t, control=lambda t_, s: forces, pump=pump, current=scenario.current)
+                                               ini.velocity, rs, rds, float(ini.engine_volume), jq, jqd),
+                        t, control=lambda t_, s: forces, pump=pump, current=scenario.current,
+                        drive=lambda t_, s: drive)
+    if system.joint:
+        _check_joint_ranges(mech, system, t, np.array([s.joint_positions for s in out]))
     r = np.array([s.mass_positions for s in out])        # (T, n, 3)
     rd = np.array([s.mass_velocities for s in out])
     states = _one_mass_state(system, mm.MassesState(

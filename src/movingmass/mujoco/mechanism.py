@@ -569,7 +569,7 @@ def _carry(mass, moment, J, m_i, c, I_c):
 
 
 def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = None,
-                     deflections: dict | None = None):
+                     deflections: dict | None = None, joints=()):
     """The same vehicle for :mod:`movingmass.reference.masses`: (VehicleParams, MassSystem).
 
     Read from the model: the hull's mass, CG and inertia, its hydrodynamics (the plugin's config
@@ -582,7 +582,10 @@ def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = N
     reference's spinning inertia s_i). Names are the bodies' without the vehicle's prefix.
     Control surfaces (docs/hydrodynamics.md section 12) become VehicleParams.surfaces at their
     body's pose; one on a deflection hinge is held at ``deflections[name]`` [rad] (the reference
-    has no moving surfaces).
+    has no moving surfaces). A ``slide_hinge`` body named in ``joints`` (names without prefix)
+    is a :class:`~movingmass.reference.masses.JointMass` instead, force-driven on its own joints
+    with its full rigid inertia: its joint coordinates are (slide qpos, hinge qpos), the slide
+    along the hinge's axis (refused otherwise).
 
     Raises ValueError naming the body for: no hydrodynamics on the hull, a buoyancy engine not
     on a hull site or a water column (not read yet), gravity not along -z, a body inside a moving body, a moving body without a path,
@@ -610,6 +613,8 @@ def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = N
         elif b.kind == "three_slides" and name not in paths:
             masses.append(mm.FreeMass(name, b.mass))
             J = J + I_c
+        elif name in joints:
+            masses.append(_joint_mass(m, h, b, name, c, I_c))
         else:
             if name not in paths:
                 raise ValueError(f"internal body {b.name!r} ({b.kind}) moves on joints the "
@@ -625,6 +630,24 @@ def reference_system(m: mujoco.MjModel, prefix: str = "", paths: dict | None = N
     params = _params(m, mech, hydro, mass, moment, J, sum(x.mass for x in masses),
                      _reference_surfaces(m, h, prefix, deflections))
     return params, mm.MassSystem(params.arrays(), masses)
+
+
+def _joint_mass(m: mujoco.MjModel, hull: int, b, name: str, c, I_c):
+    """The JointMass of slide_hinge body b (centre of mass c, inertia I_c about it, hull axes, at
+    zero displacement): the hinge's axis and anchor in hull axes, the slide along that axis."""
+    from movingmass.reference import masses as mm
+
+    if b.kind != "slide_hinge":
+        raise ValueError(f"internal body {b.name!r} ({b.kind}): only a slide_hinge body is a JointMass")
+    R, p = _pose_in_hull(m, hull, b.id)
+    slide = next(j for j in b.joints if j.kind == "slide")
+    hinge = next(j for j in b.joints if j.kind == "hinge")
+    axis = R @ hinge.axis / np.linalg.norm(hinge.axis)
+    if not np.allclose(R @ slide.axis / np.linalg.norm(slide.axis), axis, rtol=0, atol=1e-12):
+        raise ValueError(f"internal body {b.name!r}: its slide {slide.name!r} must run along its "
+                         f"hinge {hinge.name!r}'s axis (the same direction) for the reference's JointMass")
+    anchor = p + R @ m.jnt_pos[hinge.id]
+    return mm.JointMass(name, b.mass, tuple(axis), tuple(anchor), tuple(c - anchor), tuple(map(tuple, I_c)))
 
 
 def _reference_surfaces(m: mujoco.MjModel, hull: int, prefix: str, deflections) -> list:
