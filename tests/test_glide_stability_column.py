@@ -237,3 +237,14 @@ def test_command_reports_the_depth_state(capsys, tmp_path):
                  "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["depth_state"] is False and d["depth_mode_eigenvalues"] is None and len(d["eigenvalues"]) == 14
+
+
+def test_bad_input_is_a_value_error(g30):
+    with pytest.raises(ValueError, match="outside its stroke"):
+        neutral_float(COLUMN, 5000.0, 0.04)            # the compressed hull needs more than the engine has
+    with pytest.raises(ValueError, match="without lift_drag"):
+        float_heave_eigenvalues(COLUMN, neutral_float(COLUMN, DEPTH, 0.04), K[2], D[2])
+    with pytest.raises(ValueError, match="needs a real depth mode"):
+        fit_depth_mode(ROGUE, steady_glide(ROGUE, np.radians(-30.0), 0.30, 0.04), 20.0, 1.0, K, D)
+    with pytest.raises(ValueError, match="K must be three finite gains"):
+        quasi_static_depth_rate(COLUMN, g30, (1.0, 2.0))
