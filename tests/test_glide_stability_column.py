@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from movingmass.analysis.glide import spiral_eigenvalues, steady_glide, steady_spiral
+from movingmass.analysis.glide import glide_eigenvalues, spiral_eigenvalues, steady_glide, steady_spiral
 from movingmass.analysis.glide_stability import (
     DOC_COLUMN_DEPTH,
     DOC_COLUMN_EPS,
@@ -218,6 +218,14 @@ def test_spiral_eigenvalues_keep_the_depth(g30):
     lam = spiral_eigenvalues(COLUMN, turn, K, D)
     depth_mode = lam[np.argmin(np.abs(lam - s.depth_mode[0]))]
     assert depth_mode.imag == 0 and abs(depth_mode / s.depth_mode[0] - 1) < 0.1
+
+
+def test_glide_eigenvalues_keep_the_depth(g30):
+    # glide_eigenvalues drops the two smallest instead of projecting them out: in the column it
+    # must give glide_stability's 15 (to the error estimate), the depth mode (4e-4 1/s) kept.
+    s = glide_stability(COLUMN, g30, K, D)
+    ev = glide_eigenvalues(COLUMN, g30, K, D)
+    assert ev.size == 15 and np.max(_errors(s.eigenvalues, ev)) <= s.tolerance
 
 
 # ----- the command -------------------------------------------------------------------------------------

@@ -660,8 +660,14 @@ def glide_eigenvalues(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.
     (the quaternion's norm and the heading, which no force depends on). Sorted by decreasing
     real part: the first is the least stable mode. (The exact removal of those two zeros, and the
     split into vertical-plane and lateral modes: :func:`movingmass.analysis.glide_stability.glide_stability`.)
+    In a water column whose buoyancy changes with depth the depth is a state too (the Jacobian
+    with ``depth=True``, docs/stability.md "Glides in a water column"): 15 eigenvalues.
     """
-    ev = np.linalg.eigvals(glide_jacobian(params, glide, K, D, step))
+    depth = params.arrays().has_ocean
+    jac = glide_jacobian(params, glide, K, D, step, depth=depth)
+    if depth and not np.any(jac[:, 0]):   # the buoyancy does not change with depth here
+        jac = jac[1:, 1:]
+    ev = np.linalg.eigvals(jac)
     ev = np.delete(ev, np.argsort(np.abs(ev))[:2])
     return ev[np.argsort(-ev.real, kind="stable")]
 

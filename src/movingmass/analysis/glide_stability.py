@@ -893,7 +893,26 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
     f1, f2 = (complex(*runs[f"mujoco_{a:g}"]) for a in DOC_FLOAT_AMPLITUDES)
     runs["extrapolated_error"] = abs(2 * f2 - f1 - heave)
     bar_.update()
-    return {"glides": glides, "floats": floats, "float_runs": runs}
+    return {"glides": glides, "floats": floats, "float_runs": runs, "slocum": _doc_slocum()}
+
+
+def _doc_slocum() -> dict:
+    """The Slocum (renders/scenarios/slocum_g2.json: its own compressibility, its hold law) in the
+    docs' profile at DOC_COLUMN_DEPTH, pitch -26 deg, m0 0.23 kg."""
+    from movingmass._paths import data_dir
+    from movingmass.analysis.glide import glide_from_pitch
+    from movingmass.scenario import load_scenario
+    sc = load_scenario(data_dir("scenarios") / "slocum_g2.json")
+    p = sc.vehicle.with_(density_profile=[list(r) for r in DOC_COLUMN_PROFILE])
+    K, D = sc.controller.K, sc.controller.D
+    g = glide_from_pitch(p, np.radians(-26.0), 0.23, float(sc.initial.mass_position[2]), depth=DOC_COLUMN_DEPTH)
+    s = glide_stability(p, g, K, D)
+    lam = complex(s.depth_mode[0]).real
+    others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12])
+    return {"compressibility": p.compressibility, "speed": g.speed, "glide_angle_deg": float(np.degrees(g.glide_angle)),
+            "depth_mode": lam, "least_stable_is_depth_mode": bool(s.least_stable == s.depth_mode[0]),
+            "next_longitudinal": float(others.min()), "quasi_static": quasi_static_depth_rate(p, g, K),
+            "correction_bound": 2 * lam ** 2 / float(others.min()), "tolerance": s.tolerance}
 
 
 def main(argv=None) -> int:
