@@ -11,13 +11,16 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from movingmass.analysis.glide import spiral_eigenvalues, steady_glide, steady_spiral
+from movingmass.analysis.glide import glide_eigenvalues, spiral_eigenvalues, steady_glide, steady_spiral
 from movingmass.analysis.glide_stability import (
     DOC_COLUMN_DEPTH,
     DOC_COLUMN_EPS,
     DOC_COLUMN_PROFILE,
+    DOC_FLOAT_AMPLITUDES,
+    DOC_FLOAT_LATERAL_GAIN,
     depth_coupled,
     fit_depth_mode,
+    fit_float_heave,
     float_heave_eigenvalues,
     glide_stability,
     mujoco_linearization,
@@ -102,6 +105,28 @@ def test_float_heave_is_the_closed_form(profile, eps, damping):
         dbdd = p.displaced_volume * (0.1 * (1 - EPS * pressure) - EPS * 9.81 * rho ** 2) + 0.1 * fl.engine_volume
         stiff = 9.81 * dbdd / (p.hull_mass + p.theta[5, 5] + p.moving_mass)
         assert abs(kb_over_m / stiff - 1) < 1e-4, kb_over_m / stiff - 1
+
+
+def test_float_heave_in_mujoco_is_the_closed_form():
+    # MuJoCo (plugin, RK4 at 5 ms: phase error (omega dt)^4 ~ 1e-17) from the float 0.5 and 0.25 m
+    # high, everything else at rest: the depth oscillates at the heave pair (Prony's method on
+    # 20-400 s, after the mass spring's transient, -5.5 1/s, has gone). The nonlinearity (the
+    # column's B(d) is not linear) makes the fit's error O(a): halving a halves it, and the
+    # linear extrapolation to a = 0 leaves the O(a^2) remainder (< 5 % of the error at a/2). The
+    # Jacobian's pair is within its own error estimate of both. The lateral gains are raised to
+    # 1000 N/m, above mbar g / r_p3 = 490 N/m, so that the float's roll is stable (it is not
+    # excited here, but a run should not rest on an unstable mode staying at zero).
+    gains = (K[0], DOC_FLOAT_LATERAL_GAIN, DOC_FLOAT_LATERAL_GAIN)
+    p = COLUMN.with_(lift_drag=None)
+    fl = neutral_float(p, DEPTH, 0.04)
+    closed = float_heave_eigenvalues(p, fl, gains[2], D[2])
+    heave = closed[np.argmin(np.abs(closed - 0.0167j))]
+    fits = [fit_float_heave(p, fl, amp, heave, gains, D) for amp in DOC_FLOAT_AMPLITUDES]
+    e1, e2 = (abs(f - heave) for f in fits)
+    assert 1.9 < e1 / e2 < 2.1 and e1 < 1e-8, (e1, e2)
+    assert abs(2 * fits[1] - fits[0] - heave) < 0.05 * e2
+    s = glide_stability(p, fl, gains, D)
+    assert np.min(np.abs(s.depth_mode - heave)) <= s.tolerance
 
 
 # ----- glides ------------------------------------------------------------------------------------------
@@ -195,6 +220,14 @@ def test_spiral_eigenvalues_keep_the_depth(g30):
     assert depth_mode.imag == 0 and abs(depth_mode / s.depth_mode[0] - 1) < 0.1
 
 
+def test_glide_eigenvalues_keep_the_depth(g30):
+    # glide_eigenvalues drops the two smallest instead of projecting them out: in the column it
+    # must give glide_stability's 15 (to the error estimate), the depth mode (4e-4 1/s) kept.
+    s = glide_stability(COLUMN, g30, K, D)
+    ev = glide_eigenvalues(COLUMN, g30, K, D)
+    assert ev.size == 15 and np.max(_errors(s.eigenvalues, ev)) <= s.tolerance
+
+
 # ----- the command -------------------------------------------------------------------------------------
 def test_command_reports_the_depth_state(capsys, tmp_path):
     raw = json.loads(SCENARIO.read_text())
@@ -212,3 +245,14 @@ def test_command_reports_the_depth_state(capsys, tmp_path):
                  "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["depth_state"] is False and d["depth_mode_eigenvalues"] is None and len(d["eigenvalues"]) == 14
+
+
+def test_bad_input_is_a_value_error(g30):
+    with pytest.raises(ValueError, match="outside its stroke"):
+        neutral_float(COLUMN, 5000.0, 0.04)            # the compressed hull needs more than the engine has
+    with pytest.raises(ValueError, match="without lift_drag"):
+        float_heave_eigenvalues(COLUMN, neutral_float(COLUMN, DEPTH, 0.04), K[2], D[2])
+    with pytest.raises(ValueError, match="needs a real depth mode"):
+        fit_depth_mode(ROGUE, steady_glide(ROGUE, np.radians(-30.0), 0.30, 0.04), 20.0, 1.0, K, D)
+    with pytest.raises(ValueError, match="K must be three finite gains"):
+        quasi_static_depth_rate(COLUMN, g30, (1.0, 2.0))
