@@ -19,6 +19,7 @@ from movingmass.analysis.glide_stability import (
     DOC_FLOAT_AMPLITUDES,
     DOC_FLOAT_LATERAL_GAIN,
     depth_coupled,
+    depth_mode_shape,
     fit_depth_mode,
     fit_float_heave,
     float_heave_eigenvalues,
@@ -226,6 +227,18 @@ def test_glide_eigenvalues_keep_the_depth(g30):
     s = glide_stability(COLUMN, g30, K, D)
     ev = glide_eigenvalues(COLUMN, g30, K, D)
     assert ev.size == 15 and np.max(_errors(s.eigenvalues, ev)) <= s.tolerance
+
+
+def test_a_run_from_a_depth_offset_finds_the_eigenvector(g30):
+    # From the glide with only its depth moved by +- 1 m, speed, pitch and alpha start at the
+    # glide's values (shape 0) and, once the faster modes have died out (the slowest other
+    # vertical-plane one, -1.08 1/s, by e^-21 at 20 s), sit on the slow mode: per metre of depth,
+    # the depth mode's eigenvector, up to the mode's own drift along the path the glide sinks,
+    # relative |lambda| T = 8e-3 (measured: 0.8e-3, 1.3e-3, 4.1e-3).
+    r = depth_mode_shape(COLUMN, g30, 20.0, 1.0, K, D)
+    lam = r["eigenvalue"]
+    assert np.all(np.abs(r["eigenvector"]) > 1e-4)   # the mode moves them: 0.47 mm/s, 0.8 mrad per m
+    assert np.all(np.abs(r["run"] / r["eigenvector"] - 1) <= abs(lam) * 20.0), r
 
 
 # ----- the command -------------------------------------------------------------------------------------

@@ -44,7 +44,8 @@ from movingmass.state import State, gravity_direction, pitch_from_gravity
 __all__ = ["GlideStability", "MujocoLinearization", "glide_stability", "mujoco_linearization",
            "glide_control", "simulate_glide", "mode_start", "fit_modes", "fit_mode", "match_eigenvalues",
            "glide_deviation", "nearby_start", "linear_bound", "depth_coupled", "fit_depth_mode",
-           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues", "fit_float_heave"]
+           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues", "fit_float_heave",
+           "depth_mode_shape"]
 
 # Jacobian coordinates (q, Pi, P, r, P_mbar) that the mirror y -> -y (world and body) keeps
 # (even: the vertical plane) or flips (odd: lateral). The attitude of pitch theta is
@@ -506,6 +507,39 @@ def fit_depth_mode(params: VehicleParams, glide: SteadyGlide, horizon: float, am
     return {"rate_half": half, "rate": full, "extrapolated": 2.0 * half - full, "eigenvalue": lam}
 
 
+_SHAPE_QUANTITIES = ("speed", "pitch", "alpha")
+
+
+def depth_mode_shape(params: VehicleParams, glide: SteadyGlide, horizon: float = 20.0, amplitude: float = 1.0,
+                     K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0), model: str = "mujoco", dt: float = 1e-3) -> dict:
+    """The depth mode's shape, (speed [m/s], pitch, alpha [rad]) per metre of depth: "eigenvector",
+    of the eigenvector (:func:`mode_start`, to first order); "run", of the half-difference of two
+    runs from the glide with only its depth moved by +- ``amplitude`` [m] (everything else at the
+    glide's values), at ``horizon`` [s]: the faster modes have died out by then, and what is left
+    is the slow mode, so the run finds the eigenvector's shape by itself (up to the drift of the
+    mode along the glide's path, relative O(|lambda| horizon)). ValueError without a depth mode."""
+    stab = glide_stability(params, glide, K, D)
+    if stab.depth_mode is None or stab.depth_mode.size != 1:
+        raise ValueError("depth_mode_shape needs a real depth mode (a glide in a water column whose buoyancy "
+                         "changes with the depth)")
+    lam = complex(stab.depth_mode[0]).real
+
+    def shape(plus: State, minus: State) -> np.ndarray:
+        dp, dm = glide_deviation(glide, plus), glide_deviation(glide, minus)
+        depth = 0.5 * (-np.asarray(plus.position)[..., 2] + np.asarray(minus.position)[..., 2])
+        return np.array([0.5 * (dp[k] - dm[k]) / depth for k in _SHAPE_QUANTITIES])
+
+    arrays = params.arrays()
+    y0 = state_to_case2(glide.state(), arrays)
+    dy = 1e-6 * (state_to_case2(mode_start(params, glide, lam, 1.0, K, D), arrays) - y0)   # first order
+    vec = shape(case2_to_state(y0 + dy, arrays), case2_to_state(y0 - dy, arrays))
+    t = np.array([0.0, float(horizon)])
+    runs = [simulate_glide(params, glide, glide.state(position=(0.0, 0.0, -glide.depth - sign * amplitude)), t, K, D,
+                           model=model, dt=dt) for sign in (1.0, -1.0)]
+    last = [s._replace(**{f: np.asarray(getattr(s, f))[-1:] for f in s._fields}) for s in runs]
+    return {"quantities": list(_SHAPE_QUANTITIES), "eigenvector": vec, "run": shape(*last)[:, 0], "eigenvalue": lam}
+
+
 def fit_float_heave(params: VehicleParams, float_: SteadyGlide, amplitude: float, near: complex, K=(0.0, 0.0, 0.0),
                     D=(0.0, 0.0, 0.0), horizon: float = 400.0, settle: float = 20.0, dt: float = 5e-3,
                     model: str = "mujoco") -> complex:
@@ -857,6 +891,9 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
             others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12]).min()
             lin = mujoco_linearization(p, g, K, D)
             fit = fit_depth_mode(p, g, 20.0, 1.0, K, D) if name.startswith("stratified, c") else None
+            if fit is not None:
+                shape = depth_mode_shape(p, g, 20.0, 1.0, K, D)
+                fit["shape"] = {k: shape[k].tolist() for k in ("eigenvector", "run")}
             glides.append({"column": name, "glide_angle_deg": xi, "depth_mode": lam, "stable": s.stable,
                            "tolerance": s.tolerance, "quasi_static": quasi_static_depth_rate(p, g, K),
                            "correction_bound": 2 * lam ** 2 / others, "phugoid_period_s": s.phugoid_period_s,
