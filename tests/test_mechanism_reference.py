@@ -222,3 +222,23 @@ def test_seawing_read_by_its_mechanism_flies_the_reference_in_a_current_with_its
     assert np.abs(a.states.engine_volume - b.states.engine_volume).max() < 1e-11
     assert np.abs(b.internal[key][-1] - b.internal[key][0]).max() > 5e-3
     assert np.ptp(a.internal["internal/battery/joints"][:, 1]) > 0.5
+
+
+def test_a_free_mass_pushed_past_its_slide_stops_the_reference_naming_the_joint(tmp_path, capsys):
+    # two_mass.xml's fore mass pushed along its x slide (range +-0.08 m) by 60 N, 10 m/s^2 on
+    # 6 kg: it reaches the end within ~0.13 s, where MuJoCo's limit stops it and the reference
+    # has none. The run stops in one line naming the joint (exit 3), nothing written; the same
+    # scenario for 0.1 s (inside the range) runs.
+    data = json.loads(_pumped_scenario(tmp_path, [0.0, 0.0, 0.0], [], "x").read_text())
+    data["model"] = str(Path(__file__).parent / "fixtures" / "two_mass.xml")
+    data["initial"]["engine_volume"] = 0.0
+    data["controller"] = {"setpoints": {"fore": [60.0, 0.0, -6 * 9.81], "aft": [0.0, 0.0, -4 * 9.81]}}
+    path = tmp_path / "push.json"
+    path.write_text(json.dumps(data))
+    out = tmp_path / "t.npz"
+    rc = main(["simulate", "--scenario", str(path), "--model", "reference", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 3 and "joint 'fore_x'" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+    assert main(["simulate", "--scenario", str(path), "--model", "reference", "--t-final", "0.1",
+                 "--out", str(out)]) == 0

@@ -64,7 +64,7 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
         d.qpos[b.qpos] = _joints_of(masses, b.name, "joints", len(b.joints))
     mujoco.mj_kinematics(m, d)
     start = dict(zip(mech.names, mech.positions(d)))
-    paths, free, r0, v0, joint = {}, {}, {}, {}, {}
+    paths, free, r0, v0, joint, watch = {}, {}, {}, {}, {}, {}
     for b in mech.moving:
         kinds = [a.kind for a in b.actuators]
         q0 = _joints_of(masses, b.name, "joints", len(b.joints))
@@ -90,6 +90,8 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
             free[b.name] = u
             axes = np.array([R.T @ d.xaxis[j.id] for j in b.joints])
             v0[b.name] = axes.T @ qd0
+            # its joints' qpos from its centre of mass: q = axes (r - r at q = 0)
+            watch[b.name] = lambda r, _, axes=axes, zero=start[b.name] - axes.T @ q0: (r - zero) @ axes.T
         elif (b.kind == "slide_hinge" and kinds == ["motor"] * 2
               and sorted(a.joint for a in b.actuators) == sorted(j.name for j in b.joints)):
             # (slide, hinge) order, the JointMass's (x, theta): the joints' forces gear * gain * ctrl
@@ -97,6 +99,7 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
             force = {a.joint: a.gear * float(m.actuator_gainprm[a.id, 0]) * ctrl.get(a.id, 0.0)
                      for a in b.actuators}
             joint[b.name] = (np.array([force[b.joints[k].name] for k in order]), q0[order], qd0[order])
+            watch[b.name] = lambda _, jq, back=np.argsort(order): jq[:, back]
         else:
             raise ValueError(f"scenario.model: internal body {b.name!r} ({b.kind}, actuators "
                              f"{[(a.name, a.kind) for a in b.actuators]}) is not in the reference: it "
@@ -124,7 +127,7 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
     drive = np.array([joint[k][0] for k in names]).reshape(-1, 2)
     jq = np.array([joint[k][1] for k in names]).reshape(-1, 2) if names else None
     jqd = np.array([joint[k][2] for k in names]).reshape(-1, 2) if names else None
-    return mech, params, system, (rs, rds, jq, jqd), (forces, drive)
+    return mech, params, system, (rs, rds, jq, jqd), (forces, drive), watch
 
 
 def _one_mass_state(system, s: mm.MassesState) -> State:
@@ -136,24 +139,30 @@ def _one_mass_state(system, s: mm.MassesState) -> State:
                  np.einsum("i,...ij->...j", w, s.mass_velocities) / w.sum(), s.engine_volume)
 
 
-def _check_joint_ranges(mech, system, t, jq) -> None:
-    """SimulationDiverged if a JointMass's slide or hinge left its joint's range (MuJoCo's limit,
-    which the reference, with no walls, does not have) at a sample: past it the two are different
-    models (checked at the samples, as the one-mass check_mass_in_box)."""
+def _check_joint_ranges(mech, system, t, r, jq, watch) -> None:
+    """SimulationDiverged if a force-driven body (a free mass on three slides, a JointMass) left
+    a joint's range (MuJoCo's limit, which the reference, with no walls, does not have) at a
+    sample: past it the two are different models (checked at the samples, as the one-mass
+    check_mass_in_box). r (T, n, 3), jq (T, n_joint, 2) or None; watch {name: (r_i, jq_i) ->
+    joint values (T, k) in the body's joint order}."""
     from movingmass.errors import SimulationDiverged
-    for j, i in enumerate(system.joint):
-        body = mech[system.masses[i].name]
-        for k, kind in enumerate(("slide", "hinge")):
-            joint = next(x for x in body.joints if x.kind == kind)
+    joint_index = {system.masses[i].name: j for j, i in enumerate(system.joint)}
+    for i, x in enumerate(system.masses):
+        if x.name not in watch:
+            continue
+        body = mech[x.name]
+        values = watch[x.name](r[:, i], None if jq is None or x.name not in joint_index
+                               else jq[:, joint_index[x.name]])
+        for k, joint in enumerate(body.joints):
             lo, hi = joint.range
-            outside = (jq[:, j, k] < lo) | (jq[:, j, k] > hi)
+            outside = (values[:, k] < lo) | (values[:, k] > hi)
             if np.any(outside):
                 n = int(np.argmax(outside))
                 raise SimulationDiverged(
                     f"internal body {body.name!r} reached the end of joint {joint.name!r} (range "
-                    f"[{lo:.6g}, {hi:.6g}]) at t = {t[n]:.6g} s, at {jq[n, j, k]:.6g} (reference): past it "
-                    f"the reference (no joint limits) and MuJoCo are different models; start or drive "
-                    f"the body so that it stays inside, shorten t_final, or use --model mujoco")
+                    f"[{lo:.6g}, {hi:.6g}]) at t = {t[n]:.6g} s, at {values[n, k]:.6g} (reference): past "
+                    f"it the reference (no joint limits) and MuJoCo are different models; start or "
+                    f"drive the body so that it stays inside, shorten t_final, or use --model mujoco")
 
 
 def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
@@ -167,10 +176,10 @@ def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
     (:func:`movingmass.reference.masses.trajectory`); the pump is handed the ground-frame State.
 
     Raises ValueError naming the field for what the reference cannot hold (module docstring);
-    SimulationDiverged if the integration fails or a slide-and-hinge body leaves its joints' ranges.
+    SimulationDiverged if the integration fails or a force-driven body leaves its joints' ranges.
     """
-    mech, params, system, (rs, rds, jq, jqd), (forces, drive) = _build(model, scenario.masses,
-                                                                         scenario.controller.setpoints)
+    mech, params, system, (rs, rds, jq, jqd), (forces, drive), watch = _build(
+        model, scenario.masses, scenario.controller.setpoints)
     ini = scenario.initial
     t = scenario.times
     scenario_pump = scenario.controller.build_pump()
@@ -179,10 +188,10 @@ def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
                                                ini.velocity, rs, rds, float(ini.engine_volume), jq, jqd),
                         t, control=lambda t_, s: forces, pump=pump, current=scenario.current,
                         drive=lambda t_, s: drive)
-    if system.joint:
-        _check_joint_ranges(mech, system, t, np.array([s.joint_positions for s in out]))
     r = np.array([s.mass_positions for s in out])        # (T, n, 3)
     rd = np.array([s.mass_velocities for s in out])
+    _check_joint_ranges(mech, system, t, r, None if not system.joint else
+                        np.array([s.joint_positions for s in out]), watch)
     states = _one_mass_state(system, mm.MassesState(
         np.array([s.position for s in out]), np.array([s.quaternion for s in out]),
         np.array([s.angular_velocity for s in out]), np.array([s.velocity for s in out]), r, rd,
