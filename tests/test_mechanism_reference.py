@@ -242,3 +242,33 @@ def test_a_free_mass_pushed_past_its_slide_stops_the_reference_naming_the_joint(
     assert not out.exists()
     assert main(["simulate", "--scenario", str(path), "--model", "reference", "--t-final", "0.1",
                  "--out", str(out)]) == 0
+
+
+def test_scheduled_motor_forces_match_mujoco(tmp_path):
+    # The free-mass vehicle with its fore mass pushed along its x slide by a schedule in
+    # controller.setpoints (a force ramp 0 -> 5 N -> -5 N, linear between rows at whole ms, held
+    # after; the mass ends 3.8 cm along, inside its +-8 cm) and its z force held: the reference's
+    # force is the same linear interpolation as MuJoCo's ctrl, set at every RK4 stage. Like with
+    # like (point masses), RK4 at 1 ms against DOP853, whose error at the rows' kinks it controls
+    # to its tolerance: bounds as above, 1e-10 m; measured 1.1e-13 m (hull), 2.1e-12 m (masses).
+    # Not vacuous: the held-force run is > 1e-3 m away.
+    data = json.loads(_pumped_scenario(tmp_path, [0.0, 0.0, 0.0], [], "x").read_text())
+    data["model"] = str(Path(__file__).parent / "fixtures" / "two_mass.xml")
+    data["initial"]["engine_volume"] = 0.0
+    fz = -6 * 9.81
+    data["controller"] = {"setpoints": {"fore": [[0.0, 0.0, 0.0, fz], [0.2, 5.0, 0.0, fz],
+                                                 [0.4, -5.0, 0.0, fz]],
+                                        "aft": [0.0, 0.0, -4 * 9.81]}}
+    path = tmp_path / "ramp.json"
+    path.write_text(json.dumps(data))
+    sc = load_scenario(path)
+    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
+    for key in ("position", "mass_position"):
+        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
+    for name in ("fore", "aft"):
+        key = f"internal/{name}/position"
+        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    data["controller"] = {"setpoints": {"fore": [0.0, 0.0, fz], "aft": [0.0, 0.0, -4 * 9.81]}}
+    path.write_text(json.dumps(data))
+    held = simulate(load_scenario(path), "reference")
+    assert np.abs(held.internal["internal/fore/position"] - b.internal["internal/fore/position"]).max() > 1e-3

@@ -8,9 +8,10 @@ are the reference's, with no MuJoCo. What the reference can hold:
 - a moving body whose every joint carries a position servo at a constant set-point: a prescribed
   point mass at the centre of mass its joints give at the set-points (an ideal servo: MuJoCo's
   servo sags from it by load / kp), which must also be where ``initial.masses`` starts it, at rest;
-- a body on three slides with motors at constant forces: a free point mass pushed by them;
+- a body on three slides with motors: a free point mass pushed by them (constant ctrl or a
+  schedule in ``controller.setpoints``, linear between rows as MuJoCo's);
 - a body on a slide and a hinge about the same axis (the eccentric battery) with a motor on each
-  joint at constant ctrl: a rigid body on those joints (a JointMass, its full inertia), pushed
+  joint (constant or scheduled ctrl): a rigid body on those joints (a JointMass, its full inertia), pushed
   along the slide and turned about the hinge by them, started at ``initial.masses``;
 - fixed bodies (merged into the hull) and control surfaces, a hinged one at its servo's set-point
   if that is 0 (where MuJoCo starts it: ``initial.masses`` names no surface);
@@ -19,7 +20,8 @@ are the reference's, with no MuJoCo. What the reference can hold:
   reference does (:func:`movingmass.reference.masses.trajectory`).
 
 A prescribed body's own rotational inertia is the reference's isotropic one (reference_system
-refuses another); it does not turn relative to the hull (constant set-points). Anything else is
+refuses another); it does not turn relative to the hull (constant set-points: a servo's schedule
+is refused, as is a scheduled surface). Anything else is
 refused with a one-line ValueError naming the field.
 """
 
@@ -34,15 +36,40 @@ from movingmass.state import State
 __all__ = ["simulate_mechanism_reference"]
 
 
-def _constant_setpoints(mech, setpoints: dict) -> dict:
-    """{actuator id: constant ctrl} of controller.setpoints (0 where not named); ValueError
-    naming the field for a schedule (the reference's prescribed paths are constant here)."""
+def _setpoints(mech, setpoints: dict):
+    """(ctrl {actuator id: ctrl at t = 0}, schedule(id) -> (t -> ctrl) or None where constant)
+    of controller.setpoints (0 where not named; schedules linear between rows, held outside)."""
     ids, times, values = mech.setpoint_table(setpoints, "scenario.controller.setpoints")
-    if times.size > 1 and np.any(values != values[0]):
-        raise ValueError("scenario.controller.setpoints: the reference holds the mechanism at constant "
-                         "set-points; a schedule is not in it yet (use --model mujoco)")
-    out = {int(i): float(v) for i, v in zip(ids, values[0])}
-    return out
+    ctrl = {int(i): float(np.interp(0.0, times, values[:, k])) for k, i in enumerate(ids)}
+    columns = {int(i): np.ascontiguousarray(values[:, k]) for k, i in enumerate(ids)
+               if np.any(values[:, k] != values[0, k])}
+
+    def schedule(i: int):
+        if i not in columns:
+            return None
+        return lambda t, c=columns[i]: float(np.interp(t, times, c))
+    return ctrl, schedule
+
+
+def _held(actuators, schedule) -> None:
+    """ValueError naming the field if a servo (held ideal at its set-point) is scheduled."""
+    for a in actuators:
+        if schedule(a.id) is not None:
+            raise ValueError(f"scenario.controller.setpoints: {a.name!r} is a position servo, which "
+                             f"the reference holds at a constant set-point (an ideal servo); a "
+                             f"schedule for it is not in the reference (use --model mujoco)")
+
+
+def _motor_forces(m, actuators, ctrl, schedule, coefficients):
+    """t -> sum_a coefficient_a * ctrl_a(t) (the motors' joint forces, each gear * gain * ctrl
+    times its coefficient: an axis (3,) or a unit vector of the joints (2,))."""
+    parts = [(np.asarray(c, dtype=float) * a.gear * float(m.actuator_gainprm[a.id, 0]),
+              ctrl.get(a.id, 0.0), schedule(a.id)) for a, c in zip(actuators, coefficients)]
+    const = sum((c * v for c, v, f in parts if f is None), np.zeros(len(coefficients[0])))
+    timed = [(c, f) for c, _, f in parts if f is not None]
+    if not timed:
+        return lambda t: const
+    return lambda t: const + sum(c * f(t) for c, f in timed)
 
 
 def _joints_of(masses: dict, name: str, key: str, k: int) -> np.ndarray:
@@ -53,12 +80,12 @@ def _joints_of(masses: dict, name: str, key: str, k: int) -> np.ndarray:
 def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
     """(mechanism, VehicleParams, MassSystem, initial (positions (n, 3), velocities (n, 3)) of the
     system's masses and (joints, joint velocities) (n_joint, 2) of its JointMasses (None without),
-    (constant forces (n_free, 3), constant drive (n_joint, 2))) of the model with the scenario's
-    fields."""
+    (forces(t) (n_free, 3), drive(t) (n_joint, 2)): the motors' at time t, watch) of the model
+    with the scenario's fields."""
     from movingmass.mujoco.mechanism import read_mechanism, reference_system
 
     mech = read_mechanism(m)
-    ctrl = _constant_setpoints(mech, setpoints)
+    ctrl, schedule = _setpoints(mech, setpoints)
     d = mujoco.MjData(m)
     for b in mech.moving:   # the bodies where initial.masses puts them (kinematics only)
         d.qpos[b.qpos] = _joints_of(masses, b.name, "joints", len(b.joints))
@@ -72,6 +99,7 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
         field = f"scenario.initial.masses.{b.name}"
         if len(b.actuators) == len(b.joints) and all(k == "position" for k in kinds) \
                 and sorted(a.joint for a in b.actuators) == sorted(j.name for j in b.joints):
+            _held(b.actuators, schedule)
             by_joint = {a.joint: ctrl.get(a.id, 0.0) for a in b.actuators}
             q_set = np.array([by_joint[j.name] for j in b.joints])
             if np.abs(q0 - q_set).max() > 1e-12 or np.abs(qd0).max() > 0:
@@ -82,12 +110,9 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
         elif b.kind == "three_slides" and kinds == ["motor"] * 3 and len(b.actuators) == 3:
             # The three slides' joint forces gear * gain * ctrl along their axes (hull axes).
             R = d.xmat[mech.hull].reshape(3, 3)
-            u = np.zeros(3)
-            for a in b.actuators:
-                j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
-                axis = R.T @ d.xaxis[j]
-                u += axis * a.gear * float(m.actuator_gainprm[a.id, 0]) * ctrl.get(a.id, 0.0)
-            free[b.name] = u
+            axes_of = [R.T @ d.xaxis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a.joint)]
+                       for a in b.actuators]
+            free[b.name] = _motor_forces(m, b.actuators, ctrl, schedule, axes_of)
             axes = np.array([R.T @ d.xaxis[j.id] for j in b.joints])
             v0[b.name] = axes.T @ qd0
             # its joints' qpos from its centre of mass: q = axes (r - r at q = 0)
@@ -96,9 +121,9 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
               and sorted(a.joint for a in b.actuators) == sorted(j.name for j in b.joints)):
             # (slide, hinge) order, the JointMass's (x, theta): the joints' forces gear * gain * ctrl
             order = [next(k for k, j in enumerate(b.joints) if j.kind == kind) for kind in ("slide", "hinge")]
-            force = {a.joint: a.gear * float(m.actuator_gainprm[a.id, 0]) * ctrl.get(a.id, 0.0)
-                     for a in b.actuators}
-            joint[b.name] = (np.array([force[b.joints[k].name] for k in order]), q0[order], qd0[order])
+            slot = {b.joints[k].name: np.eye(2)[n] for n, k in enumerate(order)}   # its row of tau
+            joint[b.name] = (_motor_forces(m, b.actuators, ctrl, schedule, [slot[a.joint] for a in b.actuators]),
+                             q0[order], qd0[order])
             watch[b.name] = lambda _, jq, back=np.argsort(order): jq[:, back]
         else:
             raise ValueError(f"scenario.model: internal body {b.name!r} ({b.kind}, actuators "
@@ -107,6 +132,7 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
                              f"and slide-and-hinge bodies with motors (use --model mujoco)")
     deflections = {}
     for s in mech.surfaces:
+        _held(s.actuators, schedule)
         for a in s.actuators:
             if a.kind != "position":
                 raise ValueError(f"scenario.model: surface {s.name!r}'s actuator {a.name!r} is a "
@@ -122,9 +148,11 @@ def _build(m: mujoco.MjModel, masses: dict, setpoints: dict):
     for i, x in enumerate(system.masses):
         rs[i] = start[x.name]
         rds[i] = v0.get(x.name, np.zeros(3))
-    forces = np.array([free[system.masses[i].name] for i in system.free]).reshape(-1, 3)
+    pushes = [free[system.masses[i].name] for i in system.free]
     names = [system.masses[i].name for i in system.joint]
-    drive = np.array([joint[k][0] for k in names]).reshape(-1, 2)
+    turns = [joint[k][0] for k in names]
+    forces = lambda t: np.array([f(t) for f in pushes]).reshape(-1, 3)   # noqa: E731
+    drive = lambda t: np.array([f(t) for f in turns]).reshape(-1, 2)     # noqa: E731
     jq = np.array([joint[k][1] for k in names]).reshape(-1, 2) if names else None
     jqd = np.array([joint[k][2] for k in names]).reshape(-1, 2) if names else None
     return mech, params, system, (rs, rds, jq, jqd), (forces, drive), watch
@@ -186,8 +214,8 @@ def simulate_mechanism_reference(scenario, model: mujoco.MjModel):
     pump = None if scenario_pump is None else (lambda t_, s: scenario_pump(t_, _one_mass_state(system, s)))
     out = mm.trajectory(system, mm.MassesState(ini.position, ini.quaternion, ini.angular_velocity,
                                                ini.velocity, rs, rds, float(ini.engine_volume), jq, jqd),
-                        t, control=lambda t_, s: forces, pump=pump, current=scenario.current,
-                        drive=lambda t_, s: drive)
+                        t, control=lambda t_, s: forces(t_), pump=pump, current=scenario.current,
+                        drive=lambda t_, s: drive(t_))
     r = np.array([s.mass_positions for s in out])        # (T, n, 3)
     rd = np.array([s.mass_velocities for s in out])
     _check_joint_ranges(mech, system, t, r, None if not system.joint else
