@@ -89,6 +89,18 @@ def test_what_the_reference_cannot_hold_is_refused_naming_the_field(tmp_path, ca
     assert not out.exists()
 
 
+def _twin(sc, keys=("position", "mass_position"), bound=1e-10):
+    """(MuJoCo's run, the reference's) of a scenario on the two free masses (fore, aft), after
+    asserting that they agree within ``bound`` [m, m/s] in ``keys`` and the masses' positions."""
+    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
+    for key in keys:
+        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < bound, key
+    for name in ("fore", "aft"):
+        key = f"internal/{name}/position"
+        assert np.abs(a.internal[key] - b.internal[key]).max() < bound, key
+    return a, b
+
+
 def test_free_masses_under_constant_motor_forces_match_mujoco(tmp_path):
     # tests/fixtures/two_mass.xml: 6 kg and 4 kg on three slides each with motors, the z forces
     # holding their weight, for 1 s (inside the slides' ranges: the reference has no walls).
@@ -105,13 +117,7 @@ def test_free_masses_under_constant_motor_forces_match_mujoco(tmp_path):
             "t_final": 1.0, "dt": 0.001}
     path = tmp_path / "two.json"
     path.write_text(json.dumps(data))
-    sc = load_scenario(path)
-    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
-    for key in ("position", "mass_position"):
-        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
-    for name in ("fore", "aft"):
-        key = f"internal/{name}/position"
-        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    a, b = _twin(load_scenario(path))
 
 
 def _two_mass_pumped(tmp_path) -> Path:
@@ -166,13 +172,8 @@ def test_free_masses_in_a_current_with_the_pump_match_mujoco(tmp_path):
     # its velocity 1.3e-11 m/s, the masses 1.7e-12 m, dV 3.4e-13 m^3. Not vacuous: without the
     # current, or without the pump, the reference's run is 8.4e-3 m, or 1.4e-5 m, away.
     current, rate = [0.2, -0.1, 0.05], [[0.0, 0.0], [0.25, 1e-5], [0.5, 0.0]]
-    sc = load_scenario(_pumped_scenario(tmp_path, current, rate, "both"))
-    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
-    for key in ("position", "mass_position", "velocity"):
-        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
-    for name in ("fore", "aft"):
-        key = f"internal/{name}/position"
-        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    a, b = _twin(load_scenario(_pumped_scenario(tmp_path, current, rate, "both")),
+                 ("position", "mass_position", "velocity"))
     assert np.abs(a.states.engine_volume - b.states.engine_volume).max() < 1e-11
     assert b.states.engine_volume[-1] - b.states.engine_volume[0] == pytest.approx(2.5e-6, rel=1e-9)
     for other, gap in (({"current": [0.0, 0.0, 0.0], "pump_rate": rate}, 1e-3),   # measured 8.4e-3 m
@@ -261,13 +262,7 @@ def test_scheduled_motor_forces_match_mujoco(tmp_path):
                                         "aft": [0.0, 0.0, -4 * 9.81]}}
     path = tmp_path / "ramp.json"
     path.write_text(json.dumps(data))
-    sc = load_scenario(path)
-    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
-    for key in ("position", "mass_position"):
-        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
-    for name in ("fore", "aft"):
-        key = f"internal/{name}/position"
-        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    a, b = _twin(load_scenario(path))
     data["controller"] = {"setpoints": {"fore": [0.0, 0.0, fz], "aft": [0.0, 0.0, -4 * 9.81]}}
     path.write_text(json.dumps(data))
     held = simulate(load_scenario(path), "reference")
