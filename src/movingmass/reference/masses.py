@@ -356,6 +356,9 @@ def to_y(system: MassSystem, t: float, s: MassesState) -> np.ndarray:
         pp += pm_i
     jq = jp = None
     if system.joint:
+        if s.joint_positions is None or s.joint_velocities is None:
+            raise ValueError(f"the system has JointMasses {[system.masses[i].name for i in system.joint]}: "
+                             f"the state needs their joint_positions and joint_velocities (n_joint, 2)")
         jq = np.asarray(s.joint_positions, float).reshape(-1, 2)
         jqd = np.asarray(s.joint_velocities, float).reshape(-1, 2)
         jp = np.zeros_like(jq)
