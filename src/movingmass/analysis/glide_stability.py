@@ -44,7 +44,8 @@ from movingmass.state import State, gravity_direction, pitch_from_gravity
 __all__ = ["GlideStability", "MujocoLinearization", "glide_stability", "mujoco_linearization",
            "glide_control", "simulate_glide", "mode_start", "fit_modes", "fit_mode", "match_eigenvalues",
            "glide_deviation", "nearby_start", "linear_bound", "depth_coupled", "fit_depth_mode",
-           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues"]
+           "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues", "fit_float_heave",
+           "depth_mode_shape"]
 
 # Jacobian coordinates (q, Pi, P, r, P_mbar) that the mirror y -> -y (world and body) keeps
 # (even: the vertical plane) or flips (odd: lateral). The attitude of pitch theta is
@@ -506,6 +507,55 @@ def fit_depth_mode(params: VehicleParams, glide: SteadyGlide, horizon: float, am
     return {"rate_half": half, "rate": full, "extrapolated": 2.0 * half - full, "eigenvalue": lam}
 
 
+_SHAPE_QUANTITIES = ("speed", "pitch", "alpha")
+
+
+def depth_mode_shape(params: VehicleParams, glide: SteadyGlide, horizon: float = 20.0, amplitude: float = 1.0,
+                     K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0), model: str = "mujoco", dt: float = 1e-3) -> dict:
+    """The depth mode's shape, (speed [m/s], pitch, alpha [rad]) per metre of depth: "eigenvector",
+    of the eigenvector (:func:`mode_start`, to first order); "run", of the half-difference of two
+    runs from the glide with only its depth moved by +- ``amplitude`` [m] (everything else at the
+    glide's values), at ``horizon`` [s]: the faster modes have died out by then, and what is left
+    is the slow mode, so the run finds the eigenvector's shape by itself (up to the drift of the
+    mode along the glide's path, relative O(|lambda| horizon)). ValueError without a depth mode."""
+    stab = glide_stability(params, glide, K, D)
+    if stab.depth_mode is None or stab.depth_mode.size != 1:
+        raise ValueError("depth_mode_shape needs a real depth mode (a glide in a water column whose buoyancy "
+                         "changes with the depth)")
+    lam = complex(stab.depth_mode[0]).real
+
+    def shape(plus: State, minus: State) -> np.ndarray:
+        dp, dm = glide_deviation(glide, plus), glide_deviation(glide, minus)
+        depth = 0.5 * (-np.asarray(plus.position)[..., 2] + np.asarray(minus.position)[..., 2])
+        return np.array([0.5 * (dp[k] - dm[k]) / depth for k in _SHAPE_QUANTITIES])
+
+    arrays = params.arrays()
+    y0 = state_to_case2(glide.state(), arrays)
+    dy = 1e-6 * (state_to_case2(mode_start(params, glide, lam, 1.0, K, D), arrays) - y0)   # first order
+    vec = shape(case2_to_state(y0 + dy, arrays), case2_to_state(y0 - dy, arrays))
+    t = np.array([0.0, float(horizon)])
+    runs = [simulate_glide(params, glide, glide.state(position=(0.0, 0.0, -glide.depth - sign * amplitude)), t, K, D,
+                           model=model, dt=dt) for sign in (1.0, -1.0)]
+    last = [s._replace(**{f: np.asarray(getattr(s, f))[-1:] for f in s._fields}) for s in runs]
+    return {"quantities": list(_SHAPE_QUANTITIES), "eigenvector": vec, "run": shape(*last)[:, 0], "eigenvalue": lam}
+
+
+def fit_float_heave(params: VehicleParams, float_: SteadyGlide, amplitude: float, near: complex, K=(0.0, 0.0, 0.0),
+                    D=(0.0, 0.0, 0.0), horizon: float = 400.0, settle: float = 20.0, dt: float = 5e-3,
+                    model: str = "mujoco") -> complex:
+    """The heave eigenvalue [1/s] measured from a run of :func:`neutral_float` started
+    ``amplitude`` [m] higher, everything else at rest: Prony's method (order 2) on its depth sampled
+    every 1 s over [settle, horizon] [s] (after the mass spring's transient), the root nearest
+    ``near``. ``model``, ``dt``: of :func:`simulate_glide`."""
+    t = np.arange(0.0, float(horizon), 1.0)
+    start = float_.state()
+    start = start._replace(position=start.position + np.array([0.0, 0.0, float(amplitude)]))
+    run = simulate_glide(params, float_, start, t, K, D, model=model, dt=dt)
+    keep = t >= settle
+    f = fit_modes(t[keep], run.position[keep, 2] + float_.depth, 2)
+    return complex(f[np.argmin(np.abs(f - near))])
+
+
 def quasi_static_depth_rate(params: VehicleParams, glide: SteadyGlide, K, delta: float = 1.0) -> float:
     """dW/dz [1/s] along the steady glides of the glide's controls at depths d +- ``delta`` [m]:
     W the vertical velocity (up, world), the engine at the glide's volume, the mass at rest where
@@ -817,6 +867,8 @@ DOC_COLUMN_PROFILE = ((0.0, 1000.0), (100.0, 1010.0))
 DOC_COLUMN_EPS = 3e-9
 DOC_COLUMN_DEPTH = 20.0
 _DOC_COLUMN_ANGLES = (-30.0, -45.0, 30.0)
+DOC_FLOAT_LATERAL_GAIN = 1000.0   # N/m: above mbar g / r_p3 = 490 N/m, so that the float's roll is stable
+DOC_FLOAT_AMPLITUDES = (0.5, 0.25)   # m
 _DOC_COLUMN_VARIANTS = (("stratified, compressible", DOC_COLUMN_PROFILE, DOC_COLUMN_EPS),
                         ("stratified, incompressible", DOC_COLUMN_PROFILE, 0.0),
                         ("uniform, compressible", None, DOC_COLUMN_EPS),
@@ -828,7 +880,7 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
     and glide, the depth mode against the quasi-static rate, MuJoCo's linearization and runs;
     the neutral float against its closed form."""
     bar_ = meter(progress)
-    bar_.reset(total=len(_DOC_COLUMN_VARIANTS) * len(_DOC_COLUMN_ANGLES) + 3)
+    bar_.reset(total=len(_DOC_COLUMN_VARIANTS) * len(_DOC_COLUMN_ANGLES) + 4)
     glides = []
     for name, profile, eps in _DOC_COLUMN_VARIANTS:
         p = params.with_(density_profile=None if profile is None else [list(r) for r in profile], compressibility=eps)
@@ -839,6 +891,9 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
             others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12]).min()
             lin = mujoco_linearization(p, g, K, D)
             fit = fit_depth_mode(p, g, 20.0, 1.0, K, D) if name.startswith("stratified, c") else None
+            if fit is not None:
+                shape = depth_mode_shape(p, g, 20.0, 1.0, K, D)
+                fit["shape"] = {k: shape[k].tolist() for k in ("eigenvector", "run")}
             glides.append({"column": name, "glide_angle_deg": xi, "depth_mode": lam, "stable": s.stable,
                            "tolerance": s.tolerance, "quasi_static": quasi_static_depth_rate(p, g, K),
                            "correction_bound": 2 * lam ** 2 / others, "phugoid_period_s": s.phugoid_period_s,
@@ -861,7 +916,40 @@ def doc_column_numbers(params: VehicleParams, K, D, progress=None) -> dict:
                        "closed_form_heave": [[z.real, z.imag] for z in heave], "tolerance": s.tolerance,
                        "max_error": float(max(np.abs(s.longitudinal - z).min() for z in closed))})
         bar_.update()
-    return {"glides": glides, "floats": floats}
+    # MuJoCo runs of the stratified float, the lateral gains raised above mbar g / r_p3 (a stable roll)
+    gains = (K[0], DOC_FLOAT_LATERAL_GAIN, DOC_FLOAT_LATERAL_GAIN)
+    fl = neutral_float(f, DOC_COLUMN_DEPTH, DOC_MASS_Z)
+    closed = float_heave_eigenvalues(f, fl, gains[2], D[2])
+    slow = closed[np.argsort(np.abs(closed))[:2]]   # the heave pair (the mass spring is fast)
+    heave = complex(slow[np.argmax(slow.imag)])
+    runs = {"closed_form": [heave.real, heave.imag]}
+    for amp in DOC_FLOAT_AMPLITUDES:
+        z = fit_float_heave(f, fl, amp, heave, gains, D)
+        runs[f"mujoco_{amp:g}"] = [z.real, z.imag]
+        runs[f"mujoco_{amp:g}_error"] = abs(z - heave)
+    f1, f2 = (complex(*runs[f"mujoco_{a:g}"]) for a in DOC_FLOAT_AMPLITUDES)
+    runs["extrapolated_error"] = abs(2 * f2 - f1 - heave)
+    bar_.update()
+    return {"glides": glides, "floats": floats, "float_runs": runs, "slocum": _doc_slocum()}
+
+
+def _doc_slocum() -> dict:
+    """The Slocum (renders/scenarios/slocum_g2.json: its own compressibility, its hold law) in the
+    docs' profile at DOC_COLUMN_DEPTH, pitch -26 deg, m0 0.23 kg."""
+    from movingmass._paths import data_dir
+    from movingmass.analysis.glide import glide_from_pitch
+    from movingmass.scenario import load_scenario
+    sc = load_scenario(data_dir("scenarios") / "slocum_g2.json")
+    p = sc.vehicle.with_(density_profile=[list(r) for r in DOC_COLUMN_PROFILE])
+    K, D = sc.controller.K, sc.controller.D
+    g = glide_from_pitch(p, np.radians(-26.0), 0.23, float(sc.initial.mass_position[2]), depth=DOC_COLUMN_DEPTH)
+    s = glide_stability(p, g, K, D)
+    lam = complex(s.depth_mode[0]).real
+    others = np.abs(s.longitudinal[np.abs(s.longitudinal - lam) > 1e-12])
+    return {"compressibility": p.compressibility, "speed": g.speed, "glide_angle_deg": float(np.degrees(g.glide_angle)),
+            "depth_mode": lam, "least_stable_is_depth_mode": bool(s.least_stable == s.depth_mode[0]),
+            "next_longitudinal": float(others.min()), "quasi_static": quasi_static_depth_rate(p, g, K),
+            "correction_bound": 2 * lam ** 2 / float(others.min()), "tolerance": s.tolerance}
 
 
 def main(argv=None) -> int:
