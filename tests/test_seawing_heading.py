@@ -178,3 +178,24 @@ def test_the_seawing_climb_spirals_and_turns_the_same_way_as_its_dive():
     climb = battery_turn_gain(params, battery, c.mass_position[0], c.engine_volume)
     dive = battery_turn_gain(params, battery, task.dive.mass_position[0], task.dive.engine_volume)
     assert 0.0025 < climb < 0.0035 and 0.0060 < dive < 0.0075
+
+
+@pytest.mark.slow   # ~8 s: 240 s of flight
+@pytest.mark.parametrize("roll", [0.5, -0.5])
+def test_the_climb_turns_as_its_steady_spiral_says(roll):
+    """The heading in the climb, in MuJoCo (baselines.battery_turn_probe): on the climb glide
+    flown by the servo, the battery rotated 0.5 rad either way at 80 s turns at the steady
+    spiral's omega3 of that rotation (battery_spiral, 0.00159 rad/s; measured 0.00158 over the
+    last 100 s). 5 %: the bound of the dive's heading-change test (a 5 % error in the turn per
+    rotation moves that change by 4 s); the servo holds the pitch within k_theta's band of the
+    glide's, where the spiral's slide is fixed (34.3 deg against 34.1 deg flown). The first
+    10 s after the step are left out: the hull rolls for 3 s and the turn builds up over ~10 s
+    (docs/tasks.md, "Roll against rudder")."""
+    from movingmass.tasks.glider import mission_glides
+    params, battery = seawing()
+    _, climb = mission_glides(params, np.radians(35.0), 0.3, 0.014)
+    want = battery_spiral(params, battery, climb.mass_position[0], roll, climb.engine_volume).turn_rate
+    t, psi = baselines.battery_turn_probe("climb", roll, seconds=240.0, settle=80.0)
+    late = t >= 140.0
+    rate = np.polyfit(t[late], psi[late], 1)[0]
+    assert np.sign(rate) == np.sign(roll) and rate == pytest.approx(want, rel=0.05)

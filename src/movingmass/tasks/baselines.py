@@ -42,7 +42,7 @@ import numpy as np
 
 from movingmass.scenario import DEFAULT_GAMMA, default_scenario
 
-__all__ = ["POLICIES", "GLIDER_POLICIES", "WAYPOINT_POLICIES", "SawtoothLQRPolicy", "WaypointPolicy", "rudder_gains", "BatteryHeadingPolicy", "battery_heading_change", "PILOT_VEHICLES", "SEAWING_MAX_RATE", "SEAWING_MAX_ROLL", "SEAWING_TURN_ROLLS", "battery_gains", "battery_curves", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "record_episode", "evaluate", "main"]
+__all__ = ["POLICIES", "GLIDER_POLICIES", "WAYPOINT_POLICIES", "SawtoothLQRPolicy", "WaypointPolicy", "rudder_gains", "BatteryHeadingPolicy", "battery_heading_change", "PILOT_VEHICLES", "SEAWING_MAX_RATE", "SEAWING_MAX_ROLL", "SEAWING_TURN_ROLLS", "battery_gains", "battery_curves", "battery_turn_probe", "DEFAULT_DAMPING", "DEFAULT_RATE_DAMPING", "RETURN_BANDS", "BAND_TEST_SEED", "make_policy", "run_episode", "record_episode", "evaluate", "main"]
 
 POLICIES = ("potential_shaping", "damping_injection", "random")
 GLIDER_POLICIES = ("lqr", "random")
@@ -371,6 +371,39 @@ def battery_heading_change(turn: float, duration: float = 200.0, seed: int = 0, 
         t.append(float(env.physics.data.time))
         err.append(float(wrap_angle(np.arctan2(h[1], h[0]) - psi_d)))
     return np.array(t), np.array(err), policy
+
+
+def battery_turn_probe(phase: str, roll: float, seconds: float = 240.0, settle: float = 80.0, seed: int = 0):
+    """The Seawing (glider/waypoint, vehicle="seawing", seed ``seed``) flown onto its ``phase``
+    glide ("dive" or "climb") from the task's start by :class:`EccentricBatteryServo` (the pump
+    first, then the steady glide), the battery's rotation stepped from 0 to ``roll`` [rad] at
+    ``settle`` [s] and held to ``seconds``: (t (n,) [s], heading psi (n,) [rad], unwrapped). The
+    physics is stepped directly, past the task's depth window (a climb leaves it within a
+    minute), every CONTROL_TIMESTEP: the turn a rotation holds in MuJoCo, against
+    :func:`movingmass.control.heading.battery_turn_curve`."""
+    from movingmass import tasks
+    from movingmass.control.heading import heading
+    from movingmass.control.pitch import EccentricBatteryServo
+    from movingmass.mujoco.battery import model_battery
+    from .glider import CONTROL_TIMESTEP, PHYSICS_TIMESTEP
+    if phase not in ("dive", "climb"):
+        raise ValueError(f"phase must be 'dive' or 'climb', got {phase!r}")
+    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "seawing", "random": seed, "time_limit": float(seconds)})
+    env.reset()
+    ph, task = env.physics, env.task
+    servo = EccentricBatteryServo(task.params, model_battery(task.model_name))
+    glide = task.dive if phase == "dive" else task.climb
+    n = int(round(CONTROL_TIMESTEP / PHYSICS_TIMESTEP))
+    t, psi = [], []
+    for _ in range(int(round(seconds / CONTROL_TIMESTEP))):
+        o = task.get_observation(ph)
+        u, rate = servo.command_from(glide, 0.0 if ph.data.time < settle else float(roll), o["gravity"],
+                                     o["body_rates"], o["mass_position"], o["mass_velocity"], o["engine_volume"])
+        task.before_step(np.append(u, rate), ph)
+        ph.step(n)
+        t.append(float(ph.data.time))
+        psi.append(float(heading(ph.vehicle_state().quaternion)))
+    return np.array(t), np.unwrap(psi)
 
 
 def make_policy(name: str, env, seed: int = 0, damping=DEFAULT_DAMPING):
