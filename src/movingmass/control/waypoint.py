@@ -16,7 +16,9 @@ back onto the line and, on it, flies along it (:func:`course_to_leg`).
 
 :class:`WaypointPilot` flies a sawtooth on a leg: :class:`movingmass.control.inflection.
 PumpFirstInflection` decides the dives and climbs, :class:`movingmass.control.heading.
-RollAutopilot` turns to the heading :func:`crab_heading` asks for.
+RollAutopilot` turns to the heading :func:`crab_heading` asks for (or, for a Slocum, a
+:class:`RudderAutopilot` with a battery pitch servo; for a Seawing, a
+:class:`BatteryRollAutopilot` with its eccentric battery's servo).
 
 Angles are compass angles (clockwise seen from above from world +x; docs/glider.md, "Heading
 autopilots"): in MuJoCo's z-up world (x, y) a compass angle a points along (cos a, -sin a).
