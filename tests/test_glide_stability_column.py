@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from movingmass.analysis.glide import spiral_eigenvalues, steady_glide, steady_spiral
+from movingmass.analysis.glide import glide_eigenvalues, spiral_eigenvalues, steady_glide, steady_spiral
 from movingmass.analysis.glide_stability import (
     DOC_COLUMN_DEPTH,
     DOC_COLUMN_EPS,
@@ -19,6 +19,7 @@ from movingmass.analysis.glide_stability import (
     DOC_FLOAT_AMPLITUDES,
     DOC_FLOAT_LATERAL_GAIN,
     depth_coupled,
+    depth_mode_shape,
     fit_depth_mode,
     fit_float_heave,
     float_heave_eigenvalues,
@@ -220,6 +221,26 @@ def test_spiral_eigenvalues_keep_the_depth(g30):
     assert depth_mode.imag == 0 and abs(depth_mode / s.depth_mode[0] - 1) < 0.1
 
 
+def test_glide_eigenvalues_keep_the_depth(g30):
+    # glide_eigenvalues drops the two smallest instead of projecting them out: in the column it
+    # must give glide_stability's 15 (to the error estimate), the depth mode (4e-4 1/s) kept.
+    s = glide_stability(COLUMN, g30, K, D)
+    ev = glide_eigenvalues(COLUMN, g30, K, D)
+    assert ev.size == 15 and np.max(_errors(s.eigenvalues, ev)) <= s.tolerance
+
+
+def test_a_run_from_a_depth_offset_finds_the_eigenvector(g30):
+    # From the glide with only its depth moved by +- 1 m, speed, pitch and alpha start at the
+    # glide's values (shape 0) and, once the faster modes have died out (the slowest other
+    # vertical-plane one, -1.08 1/s, by e^-21 at 20 s), sit on the slow mode: per metre of depth,
+    # the depth mode's eigenvector, up to the mode's own drift along the path the glide sinks,
+    # relative |lambda| T = 8e-3 (measured: 0.8e-3, 1.3e-3, 4.1e-3).
+    r = depth_mode_shape(COLUMN, g30, 20.0, 1.0, K, D)
+    lam = r["eigenvalue"]
+    assert np.all(np.abs(r["eigenvector"]) > 1e-4)   # the mode moves them: 0.47 mm/s, 0.8 mrad per m
+    assert np.all(np.abs(r["run"] / r["eigenvector"] - 1) <= abs(lam) * 20.0), r
+
+
 # ----- the command -------------------------------------------------------------------------------------
 def test_command_reports_the_depth_state(capsys, tmp_path):
     raw = json.loads(SCENARIO.read_text())
@@ -237,3 +258,14 @@ def test_command_reports_the_depth_state(capsys, tmp_path):
                  "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["depth_state"] is False and d["depth_mode_eigenvalues"] is None and len(d["eigenvalues"]) == 14
+
+
+def test_bad_input_is_a_value_error(g30):
+    with pytest.raises(ValueError, match="outside its stroke"):
+        neutral_float(COLUMN, 5000.0, 0.04)            # the compressed hull needs more than the engine has
+    with pytest.raises(ValueError, match="without lift_drag"):
+        float_heave_eigenvalues(COLUMN, neutral_float(COLUMN, DEPTH, 0.04), K[2], D[2])
+    with pytest.raises(ValueError, match="needs a real depth mode"):
+        fit_depth_mode(ROGUE, steady_glide(ROGUE, np.radians(-30.0), 0.30, 0.04), 20.0, 1.0, K, D)
+    with pytest.raises(ValueError, match="K must be three finite gains"):
+        quasi_static_depth_rate(COLUMN, g30, (1.0, 2.0))

@@ -89,6 +89,18 @@ def test_what_the_reference_cannot_hold_is_refused_naming_the_field(tmp_path, ca
     assert not out.exists()
 
 
+def _twin(sc, keys=("position", "mass_position"), bound=1e-10):
+    """(MuJoCo's run, the reference's) of a scenario on the two free masses (fore, aft), after
+    asserting that they agree within ``bound`` [m, m/s] in ``keys`` and the masses' positions."""
+    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
+    for key in keys:
+        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < bound, key
+    for name in ("fore", "aft"):
+        key = f"internal/{name}/position"
+        assert np.abs(a.internal[key] - b.internal[key]).max() < bound, key
+    return a, b
+
+
 def test_free_masses_under_constant_motor_forces_match_mujoco(tmp_path):
     # tests/fixtures/two_mass.xml: 6 kg and 4 kg on three slides each with motors, the z forces
     # holding their weight, for 1 s (inside the slides' ranges: the reference has no walls).
@@ -105,13 +117,7 @@ def test_free_masses_under_constant_motor_forces_match_mujoco(tmp_path):
             "t_final": 1.0, "dt": 0.001}
     path = tmp_path / "two.json"
     path.write_text(json.dumps(data))
-    sc = load_scenario(path)
-    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
-    for key in ("position", "mass_position"):
-        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
-    for name in ("fore", "aft"):
-        key = f"internal/{name}/position"
-        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    a, b = _twin(load_scenario(path))
 
 
 def _two_mass_pumped(tmp_path) -> Path:
@@ -166,13 +172,8 @@ def test_free_masses_in_a_current_with_the_pump_match_mujoco(tmp_path):
     # its velocity 1.3e-11 m/s, the masses 1.7e-12 m, dV 3.4e-13 m^3. Not vacuous: without the
     # current, or without the pump, the reference's run is 8.4e-3 m, or 1.4e-5 m, away.
     current, rate = [0.2, -0.1, 0.05], [[0.0, 0.0], [0.25, 1e-5], [0.5, 0.0]]
-    sc = load_scenario(_pumped_scenario(tmp_path, current, rate, "both"))
-    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
-    for key in ("position", "mass_position", "velocity"):
-        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
-    for name in ("fore", "aft"):
-        key = f"internal/{name}/position"
-        assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10, key
+    a, b = _twin(load_scenario(_pumped_scenario(tmp_path, current, rate, "both")),
+                 ("position", "mass_position", "velocity"))
     assert np.abs(a.states.engine_volume - b.states.engine_volume).max() < 1e-11
     assert b.states.engine_volume[-1] - b.states.engine_volume[0] == pytest.approx(2.5e-6, rel=1e-9)
     for other, gap in (({"current": [0.0, 0.0, 0.0], "pump_rate": rate}, 1e-3),   # measured 8.4e-3 m
@@ -194,3 +195,75 @@ def test_a_pump_on_a_mechanism_without_an_engine_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "pump_rate" in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_seawing_read_by_its_mechanism_flies_the_reference_in_a_current_with_its_pump(tmp_path):
+    # models/seawing with no "vehicle": its battery, a rigid body on a slide and a hinge under two
+    # motors (ctrl 0 here: it swings freely, a pendulum about the long axis from 0.3 rad), is the
+    # reference's JointMass with its full inertia, so the two models are the same equations, like
+    # with like: RK4 at 1 ms against DOP853 at 1e-12 in the frame of the water, 0.05 m/s toward
+    # -y, the pump a triangle up to 1e-5 m^3/s and back in 0.5 s. Bounds as above, 1e-10 m (rad,
+    # m/s) and 1e-11 m^3; measured 8.0e-13 m (hull), 5.4e-14 (quaternion), 6.3e-13 m (battery),
+    # 5.9e-12 m/s, 4.3e-13 m^3. Not vacuous: the battery moves 7.5e-3 m, its hinge 0.65 rad.
+    data = {"name": "seawing", "model": "seawing",
+            "initial": {"quaternion": [0.0, 1.0, 0.0, 0.0], "velocity": [0.3, 0.0, 0.0],
+                        "masses": {"battery": {"joints": [0.401672, 0.3]}}},
+            "controller": {"setpoints": {"battery": [0.0, 0.0]},
+                           "pump_rate": [[0.0, 0.0], [0.25, 1e-5], [0.5, 0.0]]},
+            "environment": {"current": [0.0, -0.05, 0.0]},
+            "t_final": 0.5, "dt": 0.001}
+    path = tmp_path / "seawing.json"
+    path.write_text(json.dumps(data))
+    sc = load_scenario(path)
+    a, b = simulate(sc, "mujoco"), simulate(sc, "reference")
+    for key in ("position", "quaternion", "mass_position", "velocity"):
+        assert np.abs(getattr(a.states, key) - getattr(b.states, key)).max() < 1e-10, key
+    key = "internal/battery/position"
+    assert np.abs(a.internal[key] - b.internal[key]).max() < 1e-10
+    assert np.abs(a.states.engine_volume - b.states.engine_volume).max() < 1e-11
+    assert np.abs(b.internal[key][-1] - b.internal[key][0]).max() > 5e-3
+    assert np.ptp(a.internal["internal/battery/joints"][:, 1]) > 0.5
+
+
+def test_a_free_mass_pushed_past_its_slide_stops_the_reference_naming_the_joint(tmp_path, capsys):
+    # two_mass.xml's fore mass pushed along its x slide (range +-0.08 m) by 60 N, 10 m/s^2 on
+    # 6 kg: it reaches the end within ~0.13 s, where MuJoCo's limit stops it and the reference
+    # has none. The run stops in one line naming the joint (exit 3), nothing written; the same
+    # scenario for 0.1 s (inside the range) runs.
+    data = json.loads(_pumped_scenario(tmp_path, [0.0, 0.0, 0.0], [], "x").read_text())
+    data["model"] = str(Path(__file__).parent / "fixtures" / "two_mass.xml")
+    data["initial"]["engine_volume"] = 0.0
+    data["controller"] = {"setpoints": {"fore": [60.0, 0.0, -6 * 9.81], "aft": [0.0, 0.0, -4 * 9.81]}}
+    path = tmp_path / "push.json"
+    path.write_text(json.dumps(data))
+    out = tmp_path / "t.npz"
+    rc = main(["simulate", "--scenario", str(path), "--model", "reference", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 3 and "joint 'fore_x'" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+    assert main(["simulate", "--scenario", str(path), "--model", "reference", "--t-final", "0.1",
+                 "--out", str(out)]) == 0
+
+
+def test_scheduled_motor_forces_match_mujoco(tmp_path):
+    # The free-mass vehicle with its fore mass pushed along its x slide by a schedule in
+    # controller.setpoints (a force ramp 0 -> 5 N -> -5 N, linear between rows at whole ms, held
+    # after; the mass ends 3.8 cm along, inside its +-8 cm) and its z force held: the reference's
+    # force is the same linear interpolation as MuJoCo's ctrl, set at every RK4 stage. Like with
+    # like (point masses), RK4 at 1 ms against DOP853, whose error at the rows' kinks it controls
+    # to its tolerance: bounds as above, 1e-10 m; measured 1.1e-13 m (hull), 2.1e-12 m (masses).
+    # Not vacuous: the held-force run is > 1e-3 m away.
+    data = json.loads(_pumped_scenario(tmp_path, [0.0, 0.0, 0.0], [], "x").read_text())
+    data["model"] = str(Path(__file__).parent / "fixtures" / "two_mass.xml")
+    data["initial"]["engine_volume"] = 0.0
+    fz = -6 * 9.81
+    data["controller"] = {"setpoints": {"fore": [[0.0, 0.0, 0.0, fz], [0.2, 5.0, 0.0, fz],
+                                                 [0.4, -5.0, 0.0, fz]],
+                                        "aft": [0.0, 0.0, -4 * 9.81]}}
+    path = tmp_path / "ramp.json"
+    path.write_text(json.dumps(data))
+    a, b = _twin(load_scenario(path))
+    data["controller"] = {"setpoints": {"fore": [0.0, 0.0, fz], "aft": [0.0, 0.0, -4 * 9.81]}}
+    path.write_text(json.dumps(data))
+    held = simulate(load_scenario(path), "reference")
+    assert np.abs(held.internal["internal/fore/position"] - b.internal["internal/fore/position"]).max() > 1e-3

@@ -104,14 +104,65 @@ def test_the_seawing_turns_by_battery_roll_as_its_heading_law_asks(turn_deg):
     assert np.max(e * np.sign(turn_deg)) < np.radians(0.1)   # no overshoot past the heading
 
 
-def test_the_waypoint_pilot_refuses_the_seawing_clearly(env):
-    """The route's pilot does not fly a mechanism vehicle yet: a one-line error, not a wrong flight."""
-    with pytest.raises(ValueError, match="read by its mechanism"):
-        baselines.make_policy("pilot", env)
-    policy = baselines.make_policy("random", env)   # within the mechanism's own bounds
-    a = policy(env.reset())
+def test_the_battery_roll_autopilot_inverts_the_steady_turn_curve():
+    """With curves, the rotation asked for is the curve's inverse (linear between its points, from
+    the origin to the first, odd in the turn rate), clipped at max_roll; max_rate is the curve's
+    at max_roll; a curve that does not rise, or of the other sign than the gain, is refused."""
+    rolls, rates = np.radians([15.0, 30.0, 45.0]), np.array([0.001, 0.0025, 0.0045])
+    law = HeadingLaw(tau=10.0, max_rate=0.01)
+    ap = BatteryRollAutopilot({"climb": 0.003}, law, max_roll=rolls[-1], curves={"climb": (rolls, rates)})
+    assert ap.max_rate("climb") == 0.0045
+    assert ap.roll("climb", 10.0 * 0.0025, 0.0) == pytest.approx(rolls[1], rel=1e-12)
+    assert ap.roll("climb", -10.0 * 0.00175, 0.0) == pytest.approx(-np.radians(22.5), rel=1e-12)
+    assert ap.roll("climb", 10.0 * 0.0005, 0.0) == pytest.approx(np.radians(7.5), rel=1e-12)
+    assert ap.roll("climb", 2.0, 0.0) == pytest.approx(rolls[-1])       # beyond the curve: max_roll
+    down = BatteryRollAutopilot({"climb": -0.003}, law, max_roll=rolls[-1], curves={"climb": (rolls, -rates)})
+    assert down.roll("climb", 10.0 * 0.0025, 0.0) == pytest.approx(-rolls[1], rel=1e-12)   # r_c / gain's sign
+    for bad in ((rolls, rates[::-1]), (rolls, -rates), (rolls[::-1], rates), (rolls + 1.0, rates)):
+        with pytest.raises(ValueError, match="curve must rise"):
+            BatteryRollAutopilot({"climb": 0.003}, law, max_roll=rolls[-1], curves={"climb": bad})
+
+
+@pytest.mark.slow   # ~6 s: the 14 steady spirals of the gains and curves
+def test_the_waypoint_pilot_flies_the_seawing_on_its_battery(env):
+    """make_policy("pilot") on the Seawing: the battery's rotation turns (BatteryRollAutopilot, the
+    dive's and the climb's own d omega3 / d gamma), its slide flies the glides
+    (EccentricBatteryServo), pump first at SEAWING_PITCH_FRACTION; the turning circle the pursuit
+    avoids is the slower phase's: the climb's steady turn at SEAWING_MAX_ROLL, radius
+    1.2 U / r_max; the action is the mechanism's (slide force, hinge torque, pump rate)."""
+    from movingmass.control.heading import BatteryRollAutopilot, Rudder, RudderAutopilot
+    from movingmass.control.waypoint import WaypointPilot
+    policy = baselines.make_policy("pilot", env)
+    pilot = policy.pilot
+    assert isinstance(pilot.steer, BatteryRollAutopilot) and isinstance(pilot.servo, EccentricBatteryServo)
+    gains = pilot.steer.gains
+    assert 0.0060 < gains["dive"] < 0.0075 and 0.0025 < gains["climb"] < 0.0035
+    # the climb's steady spiral at 75 deg (omega3 grows faster than linearly in gamma: the
+    # slope's line gives 0.0039 rad/s there), the dive's turning faster at every rotation
+    rolls, climb = baselines.battery_curves(env.task, pilot.servo.battery)["climb"]
+    assert rolls[-1] == baselines.SEAWING_MAX_ROLL and pilot.max_rate == abs(climb[-1])
+    assert 0.0050 < pilot.max_rate < 0.0065 and pilot.max_rate > gains["climb"] * baselines.SEAWING_MAX_ROLL * 1.3
+    assert pilot.steer.max_rate("dive") > pilot.steer.max_rate("climb")
+    # the rotation asked for is the curve's inverse: at the climb's curve point of 45 deg, 45 deg
+    r45 = abs(climb[2])
+    law = pilot.steer.law
+    assert pilot.steer.roll("climb", law.tau * r45, 0.0) == pytest.approx(rolls[2], rel=1e-12)
+    assert pilot.steer.roll("climb", -law.tau * r45, 0.0) == pytest.approx(-rolls[2], rel=1e-12)
+    u = env.task.dive.speed * np.cos(env.task.dive.glide_angle)
+    assert pilot.turn_radius == pytest.approx(baselines.RUDDER_TURN_MARGIN * u / pilot.max_rate, rel=1e-12)
+    assert pilot.inflection.pitch_fraction == baselines.SEAWING_PITCH_FRACTION
+    ts = env.reset()
+    a = policy(ts)
     spec = env.action_spec()
     assert a.shape == (3,) and np.all(a <= spec.maximum) and np.all(a >= spec.minimum)
+    assert "seawing" in baselines.PILOT_VEHICLES
+    assert baselines.make_policy("pilot_no_crab", env).pilot.correct_current is False
+    # the battery-roll autopilot steers with the eccentric battery's servo, and only with it
+    with pytest.raises(ValueError, match="EccentricBatteryServo"):
+        WaypointPilot(pilot.inflection, pilot.steer)
+    with pytest.raises(ValueError, match="EccentricBatteryServo"):
+        WaypointPilot(pilot.inflection, {p: RudderAutopilot(Rudder(0.02, 0.4)) for p in ("dive", "climb")},
+                      servo=pilot.servo)
 
 
 def test_the_seawing_climb_spirals_and_turns_the_same_way_as_its_dive():
@@ -127,3 +178,24 @@ def test_the_seawing_climb_spirals_and_turns_the_same_way_as_its_dive():
     climb = battery_turn_gain(params, battery, c.mass_position[0], c.engine_volume)
     dive = battery_turn_gain(params, battery, task.dive.mass_position[0], task.dive.engine_volume)
     assert 0.0025 < climb < 0.0035 and 0.0060 < dive < 0.0075
+
+
+@pytest.mark.slow   # ~8 s: 240 s of flight
+@pytest.mark.parametrize("roll", [0.5, -0.5])
+def test_the_climb_turns_as_its_steady_spiral_says(roll):
+    """The heading in the climb, in MuJoCo (baselines.battery_turn_probe): on the climb glide
+    flown by the servo, the battery rotated 0.5 rad either way at 80 s turns at the steady
+    spiral's omega3 of that rotation (battery_spiral, 0.00159 rad/s; measured 0.00158 over the
+    last 100 s). 5 %: the bound of the dive's heading-change test (a 5 % error in the turn per
+    rotation moves that change by 4 s); the servo holds the pitch within k_theta's band of the
+    glide's, where the spiral's slide is fixed (34.3 deg against 34.1 deg flown). The first
+    10 s after the step are left out: the hull rolls for 3 s and the turn builds up over ~10 s
+    (docs/tasks.md, "Roll against rudder")."""
+    from movingmass.tasks.glider import mission_glides
+    params, battery = seawing()
+    _, climb = mission_glides(params, np.radians(35.0), 0.3, 0.014)
+    want = battery_spiral(params, battery, climb.mass_position[0], roll, climb.engine_volume).turn_rate
+    t, psi = baselines.battery_turn_probe("climb", roll, seconds=240.0, settle=80.0)
+    late = t >= 140.0
+    rate = np.polyfit(t[late], psi[late], 1)[0]
+    assert np.sign(rate) == np.sign(roll) and rate == pytest.approx(want, rel=0.05)
