@@ -1,7 +1,8 @@
 """The Seawing (models/seawing) flying glider/waypoint with its baseline pilot (docs/tasks.md,
 "Roll against rudder"): pump-first inflections with the eccentric battery's slide flying the
-glides, the heading by the battery's rotation, on its own route. Slow: MuJoCo flights of 600 s
-and more."""
+glides, the heading by the battery's rotation, on its own route. Slow: one MuJoCo flight of its
+whole route (3412 s, ~130 s), shared by the tests (its first 600 s is the sawtooth comparison's
+600 s episode: the same seed, route and pilot, the episode's limit changing nothing before it)."""
 
 from __future__ import annotations
 
@@ -10,12 +11,23 @@ import pytest
 
 from movingmass import tasks
 
-from test_waypoint_task import sawtooth_of_route
+from test_waypoint_task import sawtooth_of
 
 
-@pytest.mark.slow   # ~25 s alone (100 s on a loaded machine): 600 s of flight
-@pytest.mark.timeout(600)
-def test_the_seawing_flies_the_band_pump_first_on_its_battery():
+@pytest.fixture(scope="module")
+def route():
+    """The Seawing's own route (tasks.glider.WAYPOINT_ROUTES: 150 m legs, 3600 s), seed 0, the
+    baseline pilot: (env, policy, t, states, observations)."""
+    from movingmass.tasks import baselines
+    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "seawing", "random": 0})
+    policy = baselines.make_policy("pilot", env)
+    t, states, _, _, obs = baselines.record_episode(env, policy)
+    return env, policy, t, states, obs
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)   # the shared flight: ~130 s alone, 250 s on a loaded machine
+def test_the_seawing_flies_the_band_pump_first_on_its_battery(route):
     """600 s on its own route, seed 0 (the sawtooth comparison's row). Bounds from the mission:
 
     * a cycle takes at least the two glides across the 3 m band at the glide's vertical speed
@@ -29,10 +41,10 @@ def test_the_seawing_flies_the_band_pump_first_on_its_battery():
       flown out, the leads grew past the band and the misses to 5 m in 600 s);
     * never slower than half the glide's 0.3 m/s (measured 0.162 m/s; the issue's at-once switch
       falls to 0.04 m/s, near stall)."""
-    m = sawtooth_of_route(600.0, vehicles=("seawing",))["seawing"]
-    vertical = 0.3 * np.sin(np.radians(35.0))
-    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "seawing", "random": 0, "time_limit": 0.05})
+    env, _, t, states, obs = route
     task = env.task
+    m = sawtooth_of(task, t, states, obs, seconds=600.0)
+    vertical = 0.3 * np.sin(np.radians(35.0))
     glides = 2 * (task.depth_bottom - task.depth_top) / vertical
     pumping = abs(task.climb.engine_volume - task.dive.engine_volume) / task.params.buoyancy_engine.max_rate
     assert glides < m["cycle_s"] < glides + 2 * pumping
@@ -42,9 +54,9 @@ def test_the_seawing_flies_the_band_pump_first_on_its_battery():
     assert m["speed_min_m_s"] > 0.5 * task.dive.speed
 
 
-@pytest.mark.slow   # ~90 s alone (250 s on a loaded machine): 3412 s of flight
-@pytest.mark.timeout(900)
-def test_the_seawing_flies_its_own_route():
+@pytest.mark.slow
+@pytest.mark.timeout(900)   # the shared flight, if this test runs alone
+def test_the_seawing_flies_its_own_route(route):
     """Its own route (tasks.glider.WAYPOINT_ROUTES: 150 m legs, 3600 s), seed 0, the baseline pilot
     (battery-roll autopilot on the steady-turn curves, pursuit about the course over the ground).
     R = U / r_max, U the glide's 0.246 m/s over the water, r_max the climb's steady turn at
@@ -55,15 +67,12 @@ def test_the_seawing_flies_its_own_route():
     reaches R: 30.2 m); the 135 deg corner's within the 50 m track window, as the episode
     demands (46.2 m); the depth within the band's 1 m reward margin (1.30-5.70 m)."""
     from movingmass.cli.waypoint import route_summary
-    from movingmass.tasks import baselines
     from movingmass.tasks.glider import WAYPOINT_ROUTES
-    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "seawing", "random": 0})
-    policy = baselines.make_policy("pilot", env)
+    env, policy, t, states, obs = route
     task = env.task
     radius = task.dive.speed * np.cos(task.dive.glide_angle) / policy.pilot.max_rate
     leg, limit = WAYPOINT_ROUTES["seawing"]
     assert 2.5 * radius < leg < 4.0 * radius
-    t, states, _, _, obs = baselines.record_episode(env, policy)
     m = route_summary(task, t, states, obs)
     assert task.done and m["reached"] == 3 and t[-1] < limit
     legs = m["legs"]

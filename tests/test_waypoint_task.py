@@ -215,28 +215,35 @@ def test_baseline_flies_the_route_and_the_crab_is_what_arrives():
 
 def sawtooth_of_route(seconds: float = 600.0, vehicles=("rogue", "slocum")) -> dict:
     """The ways of turning compared (docs/tasks.md, "Roll against rudder"): each vehicle's
-    baseline pilot on its default route, seed 0, for ``seconds``; time per cycle [s], depth
-    overshoot past the band after its first bottom and top [m] (|miss|, max), the first two
-    misses, the slowest speed through the water [m/s], the waypoints reached, every miss [m]
-    (past the edge positive, short negative) in the order flown."""
-    from test_inflection import turn_arounds
+    baseline pilot on its default route, seed 0, for ``seconds``: :func:`sawtooth_of` its flight."""
     out = {}
     for vehicle in vehicles:
         env = tasks.load("glider/waypoint", task_kwargs={"vehicle": vehicle, "random": 0, "time_limit": seconds})
         t, states, _, _, obs = baselines.record_episode(env, baselines.make_policy("pilot", env))
-        task, depth = env.task, -states.position[:, 2]
-        speed = np.linalg.norm([o["body_velocity"] for o in obs], axis=1)
-        times, depths, bottom = turn_arounds(t, depth)
-        over = np.where(bottom, depths - task.depth_bottom, task.depth_top - depths)
-        late = times > max(times[bottom][0], times[~bottom][0]) + 1.0
-        out[vehicle] = {"turns_by": "rudder" if task.rudder_limit else "roll",
-                        "cycle_s": float(np.mean(np.diff(times[bottom & late]))),
-                        "overshoot_bottom_m": float(np.abs(over[bottom & late]).max()),
-                        "overshoot_top_m": float(np.abs(over[~bottom & late]).max()),
-                        "first_overshoot_m": [float(over[bottom][0]), float(over[~bottom][0])],
-                        "speed_min_m_s": float(speed[t > 10.0].min()), "reached": len(task.arrival_times),
-                        "misses_m": over.tolist()}
+        out[vehicle] = sawtooth_of(env.task, t, states, obs)
     return out
+
+
+def sawtooth_of(task, t, states, obs, seconds: float | None = None) -> dict:
+    """The sawtooth of a recorded flight (record_episode's t, states, observations; its first
+    ``seconds`` [s] if given): time per cycle [s], depth overshoot past the band after its first
+    bottom and top [m] (|miss|, max), the first two misses, the slowest speed through the water
+    [m/s], the waypoints reached by then, every miss [m] (past the edge positive, short negative)
+    in the order flown."""
+    from test_inflection import turn_arounds
+    n = t.size if seconds is None else int(np.searchsorted(t, seconds + 1e-9))
+    t, depth = t[:n], -states.position[:n, 2]
+    speed = np.linalg.norm([o["body_velocity"] for o in obs[:n]], axis=1)
+    times, depths, bottom = turn_arounds(t, depth)
+    over = np.where(bottom, depths - task.depth_bottom, task.depth_top - depths)
+    late = times > max(times[bottom][0], times[~bottom][0]) + 1.0
+    return {"turns_by": "rudder" if task.rudder_limit else "roll",
+            "cycle_s": float(np.mean(np.diff(times[bottom & late]))),
+            "overshoot_bottom_m": float(np.abs(over[bottom & late]).max()),
+            "overshoot_top_m": float(np.abs(over[~bottom & late]).max()),
+            "first_overshoot_m": [float(over[bottom][0]), float(over[~bottom][0])],
+            "speed_min_m_s": float(speed[t > 10.0].min()),
+            "reached": int(np.sum(np.asarray(task.arrival_times) <= t[-1])), "misses_m": over.tolist()}
 
 
 @pytest.mark.slow
