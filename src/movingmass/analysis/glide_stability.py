@@ -45,7 +45,7 @@ __all__ = ["GlideStability", "MujocoLinearization", "glide_stability", "mujoco_l
            "glide_control", "simulate_glide", "mode_start", "fit_modes", "fit_mode", "match_eigenvalues",
            "glide_deviation", "nearby_start", "linear_bound", "depth_coupled", "fit_depth_mode",
            "quasi_static_depth_rate", "neutral_float", "float_heave_eigenvalues", "fit_float_heave",
-           "depth_mode_shape"]
+           "depth_mode_shape", "with_model_surfaces"]
 
 # Jacobian coordinates (q, Pi, P, r, P_mbar) that the mirror y -> -y (world and body) keeps
 # (even: the vertical plane) or flips (odd: lateral). The attitude of pitch theta is
@@ -103,6 +103,29 @@ def _structural_bases(glide: SteadyGlide, depth: bool = False):
     return even @ null_space((even.T @ w)[None, :]), odd @ null_space((odd.T @ h)[None, :])
 
 
+def with_model_surfaces(params: VehicleParams, model: str) -> tuple[VehicleParams, tuple[str, ...]]:
+    """``params`` with the control surfaces that the model folder ``model``'s MJCF carries and
+    params does not (models/slocum's rudder), fixed at their body's pose, a hinged one straight
+    (deflection 0: the servo's ctrl of a straight glide), and their names. Such a surface gives
+    no force in a vertical-plane glide, so the glide is unchanged, but its force's derivatives
+    (the fin's side force against sideslip and yaw rate) are the model's lateral physics: without
+    them the Slocum's lateral modes are a finless hull's (docs/stability.md, "MuJoCo's
+    linearization per model"). The reference has no hinge: a servo's own modes are MuJoCo's only.
+    ValueError as build_model."""
+    from movingmass.mujoco.mechanism import _reference_surfaces
+    from movingmass.mujoco.model import build_model
+    from movingmass.mujoco.surface import model_surfaces
+    m = build_model(params, model=model)
+    own = {sf.name for sf in params.surfaces}
+    extra = [sf for sf in model_surfaces(m) if sf.name not in own]
+    if not extra:
+        return params, ()
+    entries = [e for hull in sorted({sf.hull for sf in extra})
+               for e in _reference_surfaces(m, hull, "", {sf.name: 0.0 for sf in extra if sf.hinge >= 0 and sf.hull == hull})]
+    entries = [e for e in entries if e["name"] not in own]
+    return params.with_(surfaces=[sf.to_dict() for sf in params.surfaces] + entries), tuple(e["name"] for e in entries)
+
+
 def _sorted(ev: np.ndarray) -> np.ndarray:
     """Decreasing real part; of a conjugate pair the positive imaginary part first."""
     return ev[np.lexsort((-ev.imag, -ev.real))]
@@ -149,7 +172,8 @@ class GlideStability:
     phugoid: the slowest longitudinal pair (the two longitudinal eigenvalues of smallest modulus
     beyond the tolerance of zero, the depth mode aside: a conjugate pair, or two real ones when overdamped), with its
     period 2 pi / |Im| [s] (None when overdamped) and damping ratio -Re/|lambda| (overdamped:
-    -(l1 + l2) / (2 sqrt(l1 l2)) > 1; None when the two slowest are not such a pair).
+    -(l1 + l2) / (2 sqrt(l1 l2)) > 1; None when the two real ones differ in sign); all three None
+    when the slowest is real and the next complex (no such pair).
     """
 
     eigenvalues: np.ndarray
@@ -197,8 +221,12 @@ def _phugoid(lon: np.ndarray, tol: float):
         pair = np.array([first.real + 1j * abs(first.imag), first.real - 1j * abs(first.imag)])
         return pair, float(2 * np.pi / abs(first.imag)), float(-first.real / abs(first))
     second = ev[1]
+    if abs(second.imag) > tol:
+        # The slowest is real, the next one of a complex pair (the Slocum's hold law at -26 deg):
+        # the two slowest are no pair; their real parts would be numbers that are no eigenvalue.
+        return None, None, None
     pair = np.array([first.real, second.real], dtype=complex)
-    if abs(second.imag) > tol or first.real * second.real <= 0:
+    if first.real * second.real <= 0:
         return pair, None, None
     l1, l2 = first.real, second.real
     return pair, None, float(-(l1 + l2) / (2 * np.sqrt(l1 * l2)))
@@ -282,11 +310,17 @@ class MujocoLinearization:
 
     transition (n, n): the one-step map A_d; jacobian (n, n): the continuous-time Jacobian it
     contains (rows of qvel: (A_d - I)/dt, exact for semi-implicit Euler, v' = v + dt a(x); rows
-    of qpos: the kinematics dq' = dq + dt v', read back from A_d); eigenvalues (14,) of jacobian
-    and transition_eigenvalues (14,) log(mu)/dt of A_d (first order in dt), both without the five
-    structural modes (hull position, heading, engine volume; 15 and four in a water column that
-    keeps the depth as a state, :func:`depth_coupled`); euler_defect: max |A_d[qpos] -
+    of qpos: the kinematics dq' = dq + dt v', read back from A_d); eigenvalues (2 nv + na - 5,)
+    of jacobian and transition_eigenvalues (same) log(mu)/dt of A_d (first order in dt), both
+    without the five structural modes (hull position, heading, engine volume; four in a water
+    column that keeps the depth as a state, :func:`depth_coupled`); euler_defect: max |A_d[qpos] -
     I - dt A_d[qvel]|, the check that the step is semi-implicit Euler.
+
+    The count is the template's: models/glider (nv 9, na 1) 14, 15 with the depth, as
+    :func:`glide_stability`; models/slocum has its rudder hinge as well (nv 10): those and the
+    rudder servo's own pair, the roots of I s^2 + kv s + kp (I the hinge's armature), 16 and 17
+    with the depth (its own compressibility keeps the depth even in uniform water).
+    docs/stability.md, "MuJoCo's linearization per model".
     """
 
     transition: np.ndarray
@@ -320,11 +354,12 @@ def mujoco_linearization(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0,
     in mjcb_control (so in the step's one stage). MuJoCo refuses RK4 there: the step is its
     semi-implicit Euler at dt [s]. See :class:`MujocoLinearization`.
 
-    ValueError for bad arguments or a model without a buoyancy engine.
+    ValueError for bad arguments, a model without a buoyancy engine, or one whose moving mass is
+    not on three slides (models/seawing, read by its mechanism).
     """
     import mujoco
 
-    from movingmass.mujoco.layout import VehicleLayout
+    from movingmass.mujoco.layout import VehicleLayout, has_fixed_layout
     from movingmass.mujoco.model import build_model
     from movingmass.mujoco.simulate import check_warnings, control_installed
 
@@ -332,6 +367,10 @@ def mujoco_linearization(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0,
     if not np.isfinite(dt) or dt <= 0 or not np.isfinite(eps) or eps <= 0:
         raise ValueError(f"dt and eps must be positive numbers, got {dt!r}, {eps!r}")
     m = build_model(params, hydro, timestep=dt, integrator="Euler", model=template)
+    if not has_fixed_layout(m):
+        raise ValueError(f"mujoco_linearization needs a model whose moving mass is on three slides driven by "
+                         f"three forces (the hold law's u); {template!r} is read by its mechanism (models/seawing: "
+                         f"a battery on a slide and a hinge)")
     d = mujoco.MjData(m)
     lay = VehicleLayout(m)
     if lay.engine_act < 0:
@@ -740,7 +779,7 @@ def _markdown_table(rows) -> str:
     for r in rows:
         g, h, f = r["glide"], r["held"], r["free"]
         m0 = f"{g.net_buoyancy:.3f}" + ("" if r["in_stroke"] else " (beyond the stroke)")
-        ph = "; ".join(_fmt(z) for z in h.phugoid[:1 if h.phugoid_period_s else 2])
+        ph = "-" if h.phugoid is None else "; ".join(_fmt(z) for z in h.phugoid[:1 if h.phugoid_period_s else 2])
         period = "-" if h.phugoid_period_s is None else f"{h.phugoid_period_s:.2f}"
         zeta = "-" if h.phugoid_damping_ratio is None else f"{h.phugoid_damping_ratio:.3f}"
         out.append(f"| {np.degrees(g.glide_angle):+.0f} | {m0} | {np.degrees(g.pitch):+.2f} | "

@@ -28,7 +28,9 @@ nothing.
 mass held about the glide by the scenario controller's gains, u = u_glide - K (r - r_p) - D r-dot:
 eigenvalues ([re, im] pairs [1/s], least stable first), stable, phugoid_period_s (null when the
 phugoid is overdamped), phugoid_damping_ratio, phugoid_eigenvalues, least_stable_mode,
-eigenvalue_tolerance and stability_gains (glides only: not with --mass-position); depth_state and
+eigenvalue_tolerance, stability_gains and stability_surfaces (the control surfaces of the
+scenario's model folder that its vehicle lacks, models/slocum's rudder, included held straight:
+their servos' own modes are not among the eigenvalues) (glides only: not with --mass-position); depth_state and
 depth_mode_eigenvalues: in a water column whose buoyancy changes with depth the depth is a state
 of the linearization, with one mode more (docs/stability.md, "Glides in a water column"; else
 false and null).
@@ -191,7 +193,7 @@ def run(args) -> int:
     out["shallowest_glide_angles_deg"] = [float(np.degrees(dive)), float(np.degrees(climb))]
     out["scenario"] = str(args.scenario)
     if args.stability:
-        out.update(_stability(params, g, scenario.controller))
+        out.update(_stability(params, g, scenario))
     print_summary(out, args.json)
     return 0
 
@@ -217,11 +219,16 @@ def _battery_spiral(scenario, slide: float, roll_deg: float, engine_volume: floa
     return out
 
 
-def _stability(params, glide, controller) -> dict:
-    """The --stability keys: the glide's modes under the controller's gains about the glide."""
-    from movingmass.analysis.glide_stability import glide_stability
+def _stability(params, glide, scenario) -> dict:
+    """The --stability keys: the glide's modes under the controller's gains about the glide, with
+    the control surfaces of the scenario's model folder held straight (stability_surfaces)."""
+    from movingmass.analysis.glide_stability import glide_stability, with_model_surfaces
 
+    controller = scenario.controller
     zero = (0.0, 0.0, 0.0)
     K = zero if controller.type == "none" else controller.K
     D = controller.D if controller.type in ("damped_potential_shaping", "hold") else zero
-    return glide_stability(params, glide, K, D).to_dict()
+    # The Slocum's rudder is its MJCF's, not its scenario vehicle's: no force in the glide (so the
+    # glide above is the same), but the fin's damping of sideslip and yaw is in its lateral modes.
+    params, names = with_model_surfaces(params, scenario.model)
+    return {**glide_stability(params, glide, K, D).to_dict(), "stability_surfaces": list(names)}
