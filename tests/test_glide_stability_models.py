@@ -48,7 +48,11 @@ def _servo_roots(params) -> np.ndarray:
     return np.roots([full[dof, dof], kv, kp]).astype(complex)
 
 
-def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(slocum):
+COLUMN = [[0.0, 1000.0], [100.0, 1010.0]]   # docs/stability.md's example column
+
+
+@pytest.mark.parametrize("column", [False, True], ids=["uniform, surface", "docs' column, 20 m"])
+def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(slocum, column):
     # MuJoCo's state on models/slocum: nv = 10 (free joint 6, battery slides 3, rudder hinge 1),
     # na = 1 (the pump): 21 coordinates. Removed: x, y, heading and the pump's volume; the height
     # stays (the hull's compressibility, 5e-10 1/Pa, makes the buoyancy change with depth even in
@@ -61,6 +65,9 @@ def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(sl
     # measured 1.3e-10). A removal that kept a
     # structural zero or dropped the depth mode (+1.8e-4 1/s) breaks the count or the match.
     p, g = slocum
+    if column:
+        p = p.with_(density_profile=COLUMN)
+        g = glide_from_pitch(p, np.radians(PITCH_DEG), M0, float(SLOCUM.initial.mass_position[2]), depth=20.0)
     K, D = SLOCUM.controller.K, SLOCUM.controller.D
     held, names = with_model_surfaces(p, "slocum")
     assert names == ("rudder",)
