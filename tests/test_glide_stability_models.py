@@ -63,7 +63,7 @@ def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(sl
     # test_glide_stability's ROGUE bound), and the servo pair to 1e-7 (the hinge is coupled to the
     # hull only through the 1e-12 kg body, 1e-9 of the 1e-3 kg m^2 armature: 4e-8 1/s at -36 1/s;
     # measured 1.3e-10). A removal that kept a
-    # structural zero or dropped the depth mode (+1.8e-4 1/s) breaks the count or the match.
+    # structural zero or dropped the depth mode (+1.6e-4 1/s) breaks the count or the match.
     p, g = slocum
     if column:
         p = p.with_(density_profile=COLUMN)
