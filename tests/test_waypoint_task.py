@@ -250,7 +250,7 @@ def sawtooth_of(task, t, states, obs, seconds: float | None = None) -> dict:
 def test_roll_and_rudder_pilots_fly_the_sawtooth_onto_the_band():
     """Both vehicles' pilots (600 s): after the first turns ROGUE within 1 cm of the band, the
     Slocum within 15 cm (its battery pitch servo pitches over within the battery's +-2.16 cm of
-    travel, models/slocum: 4.1 / 1.3 cm measured, docs/glider.md; the LQR's 5.6 / 2.8 cm drove
+    travel, models/slocum: 4.1 / 2.2 cm measured, docs/glider.md; the LQR's 5.6 / 2.8 cm drove
     the battery past that travel), the Slocum never slower than 0.15 m/s; each reaches the first
     waypoint."""
     m = sawtooth_of_route(600.0)
@@ -303,24 +303,27 @@ def test_pursuit_course_reaches_points_inside_the_turning_circle():
 @pytest.mark.slow
 def test_the_slocum_flies_its_own_route():
     """The Slocum (rudder) on its default route (tasks.glider.WAYPOINT_ROUTES, docs/tasks.md "Roll
-    against rudder"), seed 0: legs of at least 2.5 of its turn radii R = U / r_max (U = V cos xi
-    of its glide, r_max its heading loop's hardest turn: 0.27 / 0.0174 = 15.5 m; the route's
-    100 m were three radii of the 34 m the rudder gave before its calibration on comet's turns,
-    and are kept: 6.5 now), so that no waypoint lies inside the turning circle the corner before
-    it leaves; the pursuit pilot reaches all three waypoints within the episode (3000 s; flown in
-    1675 s), so never 50 m off a leg (that ends the episode). The first leg has no corner: the
-    crabbed pursuit holds it within the 3 m arrival radius (1.23 m measured: the crab's residue,
-    U being an average). After the 90 deg corner at (L, 0) the turn can carry it at most R off
-    the second leg (an arc of radius R from the corner, tangent to the first leg, is R from the
-    second's line when it has turned 90 deg; the pursuit turns back sooner: 7.5 m measured). The
-    depth stays within the reward's band, 1 m beyond the switching depths 2 and 5 m (1.72-5.31 m
-    measured: the first dive's and climb's misses, before the learned lead)."""
+    against rudder"), seed 0: legs of 2.5-4 of its turn radii R = U / r_max (U = V cos xi of
+    its glide, r_max its heading loop's hardest turn: 0.27 / 0.0174 = 15.5 m; 50 m legs, 3.2 R),
+    the band of "about three" every vehicle's route is in (docs/tasks.md, "The route's size is
+    the vehicle's": ROGUE 3.4 R, the Seawing 3.6 R): below 2.5 R the waypoint after the 90 deg
+    corner may lie inside the turning circle the corner leaves (2.4 R across with the pilot's
+    turn margin 1.2); above 4 R the corners are a smaller part of the mission than on the other
+    vehicles' routes. The pursuit pilot reaches all three waypoints
+    within the episode (1500 s; flown in 868 s), so never 50 m off a leg (that ends the
+    episode). The first leg has no corner: the crabbed pursuit holds it within the 3 m arrival
+    radius (0.95 m measured: the crab's residue, U being an average). After the 90 deg corner at
+    (L, 0) the turn can carry it at most R off the second leg (an arc of radius R from the
+    corner, tangent to the first leg, is R from the second's line when it has turned 90 deg; the
+    pursuit turns back sooner: 6.9 m measured). The depth stays within the reward's band, 1 m
+    beyond the switching depths 2 and 5 m (1.72-5.31 m measured: the first dive's and climb's
+    misses, before the learned lead)."""
     env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "slocum", "random": 0})
     policy = baselines.make_policy("pilot", env)
     leg = glider.WAYPOINT_ROUTES["slocum"][0]
     g = env.task.dive
     radius = g.speed * np.cos(g.glide_angle) / policy.pilot.max_rate
-    assert leg / radius >= 2.5, radius                        # the rule's lower end (docstring)
+    assert 2.5 <= leg / radius <= 4.0, radius                 # the rule's band (docstring)
     t, states, _, _, obs = baselines.record_episode(env, policy)
     ct = np.array([o["cross_track"][0] for o in obs])
     depth = -states.position[:, 2]

@@ -120,7 +120,7 @@ def _scene(task):
     pts = np.vstack([np.zeros(2), task.waypoints])
     # the frame: the route and a margin of two arrival radii, or a fifth of the route's size
     # where that is more (a vehicle turning wide is carried past its corners: the Slocum up to
-    # 15 m beyond its 100 m legs); 6 m on ROGUE's 30 m legs either way
+    # 13.5 m off its 50 m legs); 6 m on ROGUE's 30 m legs either way
     margin = max(2 * task.arrival_radius, float(np.abs(pts).max()) / 5)
     lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
     centre, span = (lo + hi) / 2, float(np.max(hi - lo))

@@ -386,15 +386,15 @@ def route_waypoints(leg: float) -> tuple:
 # against its tens of metres of turn radius; here the legs are about three of the vehicle's turn
 # radii R = U / r_max (its heading loop's hardest turn), so that every corner is flown as the
 # same mission whatever the vehicle: ROGUE's R 8.7 m (roll, 0.02 rad/s at 0.173 m/s), 30 m legs
-# in 1000 s (the route takes ~950 s); the Slocum's 100 m legs, set when its R was 34 m (rudder,
-# 0.0080 rad/s at 0.27 m/s) and kept since its rudder was calibrated on comet's turns (R 15.5 m,
-# 0.0174 rad/s: about 45 m legs by the rule; docs/tasks.md, "Roll against rudder"); the
+# in 1000 s (the route takes ~950 s); the Slocum's R 15.5 m (rudder, 0.0174 rad/s at 0.27 m/s,
+# calibrated on comet's turns; docs/tasks.md, "Roll against rudder"), 50 m legs (3.2 R) in 1500 s
+# (the route takes 868 s; its 100 m legs of before were 3 R of the 34 m it had uncalibrated); the
 # Seawing's R 42 m (battery roll: its slower phase, the climb, turns 0.0058 rad/s
 # at its 75 deg rotation, at 0.246 m/s), 150 m legs (3.6 R; on 126 m, 3 R, its last corner
 # comes within 1.7 m of the 50 m track window) in 3600 s (the route takes 3412 s; the flight
 # commands record at most 3600 s). A task's explicit waypoints= and the factory's time_limit= win.
 WAYPOINT_ROUTES = {"rogue": (30.0, 1000.0),
-                   "slocum": (100.0, 3000.0),
+                   "slocum": (50.0, 1500.0),
                    "seawing": (150.0, 3600.0)}
 WAYPOINT_MISSION["waypoints"] = route_waypoints(WAYPOINT_ROUTES["rogue"][0])   # Waypoint's default: ROGUE's
 # How far the glider may stray from its leg [m] before the episode ends (the observation bound).
