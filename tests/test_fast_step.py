@@ -21,8 +21,10 @@ floats (the slides' qpos, no rotation) and must be equal.
 from __future__ import annotations
 
 import collections
+from pathlib import Path
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from dm_control.rl import control
@@ -30,6 +32,7 @@ from dm_control.rl import control
 import movingmass.envs as menvs
 from movingmass import tasks
 from movingmass.envs import _vector
+from movingmass.mujoco.layout import VehicleLayout
 
 OBS_TOL, REWARD_TOL = 1e-13, 1e-12
 STEPS = 300   # control steps per task: 6 s of physics, several episodes (terminations and resets)
@@ -172,3 +175,96 @@ def test_one_env_stepped_by_mj_step_is_bit_identical_to_the_single_env(task):
             ends.add("terminated" if ref_terminated else "truncated")
             done = True
     assert ends == {"terminated", "truncated"}, ends
+
+
+# ----- a vehicle read by its mechanism (models/seawing, tests/fixtures/tandem) -------------------
+# VehicleLayout.get_state and leaving_hull of one MjData against the readable batched state and
+# leaving_hull_of. The one-state path repeats their operations in their order (the same MuJoCo
+# calls on the scratch, quat_to_mat's second normalization, matvec's and np.sum's sums left to
+# right), so here they agree bit for bit; the tolerance allows round-off: every component is a
+# sum of at most three products of a rotation entry (|R_ij| <= 1) and a state component (|v| <
+# 10 m/s, |r| < 1 m), ~30 eps x 10 = 7e-14 apart in a different rounding; 1e-13 (OBS_TOL).
+# leaving_hull compares the same floats with the same thresholds: equal.
+TANDEM = Path(__file__).parent / "fixtures" / "tandem" / "tandem.xml"
+
+
+def _same_state(layout, d):
+    fast, readable = layout.get_state(d), layout.state(d.qpos, d.qvel, d.act)
+    for name, a, b in zip(fast._fields, fast, readable):
+        assert np.shape(a) == np.shape(b), name
+        np.testing.assert_allclose(a, b, rtol=0, atol=OBS_TOL, err_msg=name)
+    assert layout.leaving_hull(d) == bool(layout.leaving_hull_of(d.qpos))
+
+
+def _random_mechanism_states(m, d, layout, rng, n):
+    """n states of d: random hull pose and twist, the internal joints anywhere in (and 5 % past
+    the ends of) their ranges (end stops and the hull's edge among them), random joint rates."""
+    mech = layout.mechanism
+    for _ in range(n):
+        mujoco.mj_resetData(m, d)
+        q = rng.normal(size=4)
+        d.qpos[layout.qpos_free[:3]] = rng.uniform(-50, 50, 3)
+        d.qpos[layout.qpos_free[3:]] = q / np.linalg.norm(q) * rng.uniform(0.999, 1.001)   # |q| drifts
+        d.qvel[layout.dof_free] = rng.uniform(-1, 1, 6)
+        for b in mech.moving:
+            for j in b.joints:
+                lo, hi = j.range if np.all(np.isfinite(j.range)) else (-1.0, 1.0)
+                d.qpos[j.qpos] = rng.uniform(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+                d.qvel[j.dof] = rng.uniform(-2, 2)
+        if layout.engine_act >= 0:
+            d.act[layout.engine_act] = rng.uniform(-1e-3, 1e-3)
+        yield d
+    # each limited joint just inside, at and just outside its end stops' 1 mm tolerance (the
+    # others mid-range): the comparisons' edges
+    limited = [j for b in mech.moving for j in b.joints if np.all(np.isfinite(j.range))]
+    for j in limited:
+        for x in (j.range[0] + 0.5e-3, j.range[0] + 1e-3, j.range[0] + 2e-3,
+                  j.range[1] - 2e-3, j.range[1] - 1e-3, j.range[1] - 0.5e-3):
+            mujoco.mj_resetData(m, d)
+            for k in limited:
+                d.qpos[k.qpos] = 0.5 * (k.range[0] + k.range[1])
+            d.qpos[j.qpos] = x
+            yield d
+
+
+def test_mechanism_one_state_path_equals_the_batched_functions_on_the_seawing_waypoint_task():
+    env = tasks.load("glider/waypoint", task_kwargs={"vehicle": "seawing", "random": 3})
+    physics, task = env.physics, env.task
+    layout = physics.vehicle
+    assert layout.mechanism is not None
+    rng = np.random.default_rng(3)
+    spec = env.action_spec()
+    ts, ends, leaving = env.reset(), 0, 0
+    for _ in range(150):   # random drives and pump: the battery runs to its end stops
+        ts = env.step(rng.uniform(spec.minimum, spec.maximum))
+        d = physics.data.ptr
+        _same_state(layout, d)
+        obs = task.get_observation(physics)
+        # the observation's rotation and water velocity, computed once, are the accessors'
+        np.testing.assert_array_equal(obs["gravity"], physics.gravity_direction())
+        np.testing.assert_array_equal(obs["body_velocity"], physics.water_velocity())
+        readable = any(np.any(obs[k] < lo) or np.any(obs[k] > hi) for k, (lo, hi) in task._bounds.items())
+        assert task.outside_bounds(physics) == readable
+        leaving += layout.leaving_hull(d)
+        if ts.last():
+            ends += 1
+            ts = env.reset()
+    for d in _random_mechanism_states(physics.model.ptr, physics.data.ptr, layout, rng, 300):
+        _same_state(layout, d)
+        leaving += layout.leaving_hull(d)
+    assert leaving > 0 and ends > 0, (leaving, ends)   # both outcomes met
+
+
+def test_mechanism_one_state_path_equals_the_batched_functions_on_the_tandem_fixture():
+    from movingmass.mujoco import plugin
+    if not plugin.load():
+        pytest.skip(f"native plugin not available: {plugin.REASON}")
+    m = mujoco.MjModel.from_xml_path(str(TANDEM))
+    d = mujoco.MjData(m)
+    layout = VehicleLayout(m)
+    assert len(layout.mechanism.moving) == 2   # two moving bodies: the weighted sum over them
+    rng, leaving = np.random.default_rng(11), 0
+    for d in _random_mechanism_states(m, d, layout, rng, 300):
+        _same_state(layout, d)
+        leaving += layout.leaving_hull(d)
+    assert 0 < leaving < 300, leaving

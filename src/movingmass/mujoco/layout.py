@@ -40,6 +40,10 @@ ACTUATORS = ("u_x", "u_y", "u_z")
 ENGINE = "pump"
 
 
+_BODY = mujoco.mjtObj.mjOBJ_BODY
+_END_STOP_TOLERANCE = 1e-3   # [m or rad]: at_end_stop_of's default, as leaving_hull_of uses it
+
+
 def _id(m: mujoco.MjModel, obj, name: str) -> int:
     return int(mujoco.mj_name2id(m, obj, name))
 
@@ -144,6 +148,29 @@ class VehicleLayout:
         masses = np.array([b.mass for b in mech.bodies])
         total = masses[self._moving].sum()
         self._weights = masses[self._moving] / total if total > 0 else np.zeros(self._moving.size)
+        # The one-state path (get_state, leaving_hull: every control step of a task) reads these
+        # maps, computed once: the internal bodies' ids and their kinematic trees' roots, and
+        # the limited internal joints' qpos addresses with the thresholds at_end_stop_of
+        # compares with (range -+ tolerance, the same sums, so the same floats).
+        self._ids = np.array([b.id for b in mech.bodies], dtype=int)
+        self._moving_weights = [(int(self._ids[k]), float(w)) for k, w in zip(self._moving, self._weights)]
+        self._res = np.zeros(6)
+        stops = [j for b in mech.moving for j in b.joints if np.all(np.isfinite(j.range))]
+        self._stop_q = [int(j.qpos) for j in stops]
+        self._stop_range = np.array([j.range for j in stops], dtype=float).reshape(-1, 2)
+        tol = _END_STOP_TOLERANCE
+        self._stop_low = [float(j.range[0]) + tol for j in stops]
+        self._stop_high = [float(j.range[1]) - tol for j in stops]
+        # The scratch's entries other than the internal joints' are constants (the other
+        # joints at qpos0, the hull at the origin, unrotated, at rest): set here, and again by
+        # _relative; the one-state path writes the internal joints only.
+        self._reset_scratch()
+
+    def _reset_scratch(self) -> None:
+        m, d = self._model, self._scratch
+        d.qpos[:] = m.qpos0
+        d.qvel[:] = 0.0
+        d.qpos[self.qpos_free] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
 
     # ----- a mechanism's internal bodies ---------------------------------------------------
     def _relative(self, qpos: np.ndarray, qvel: np.ndarray):
@@ -156,9 +183,7 @@ class VehicleLayout:
         v_int = qvel.reshape(-1, qvel.shape[-1])[:, self._internal_v]
         n = len(mech.bodies)
         r, rd = np.empty((q_int.shape[0], n, 3)), np.empty((q_int.shape[0], n, 3))
-        d.qpos[:] = m.qpos0
-        d.qvel[:] = 0.0
-        d.qpos[self.qpos_free] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+        self._reset_scratch()
         ids = [b.id for b in mech.bodies]
         res = np.zeros(6)
         for k in range(q_int.shape[0]):
@@ -172,6 +197,39 @@ class VehicleLayout:
                 mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, res, 0)
                 rd[k, i] = res[3:]
         return r.reshape(lead + (n, 3)), rd.reshape(lead + (n, 3))
+
+    def _positions_one(self, qpos: np.ndarray) -> np.ndarray:
+        """r (n, 3) of _relative for one qpos (nq,): the same kinematics on the same scratch,
+        positions only (mj_kinematics), without the batch's reshapes."""
+        d = self._scratch
+        d.qpos[self._internal_q] = qpos[self._internal_q]
+        mujoco.mj_kinematics(self._model, d)
+        return d.xipos[self._ids]
+
+    def _moving_centre_one(self, qpos: np.ndarray, qvel: np.ndarray):
+        """_moving_centre of one state (qpos (nq,), qvel (nv,)), as lists: _relative's MuJoCo
+        calls on the scratch for the moving bodies only, and np.sum's weighted sum over them in
+        its order (from the first term, left to right), on Python floats (the same bits). A
+        loop over the moving bodies (one on the Seawing, two on tandem): one mj_objectVelocity
+        each, as _relative reads r-dot."""
+        m, d = self._model, self._scratch
+        d.qpos[self._internal_q] = qpos[self._internal_q]
+        d.qvel[self._internal_v] = qvel[self._internal_v]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        res, xipos = self._res, d.xipos
+        c = cd = None
+        for body, w in self._moving_weights:
+            mujoco.mj_objectVelocity(m, d, _BODY, body, res, 0)
+            x, y, z = xipos[body].tolist()
+            _, _, _, u, v, s = res.tolist()
+            if c is None:
+                c, cd = [x * w, y * w, z * w], [u * w, v * w, s * w]
+            else:
+                c = [c[0] + x * w, c[1] + y * w, c[2] + z * w]
+                cd = [cd[0] + u * w, cd[1] + v * w, cd[2] + s * w]
+        return c, cd
 
     def internal(self, qpos: np.ndarray, qvel: np.ndarray) -> dict:
         """One array per internal body by its name (without the vehicle's prefix), for qpos
@@ -267,14 +325,14 @@ class VehicleLayout:
         was ~50 us of a ~15 us physics step (docs/benchmarks.md, simulate).
         """
         qpos, qvel = d.qpos, d.qvel
-        if self.mechanism is not None:
-            return self.state(qpos, qvel, d.act)
         a, v = self._qpos0, self._dof0
         w, x, y, z = qpos[a + 3:a + 7].tolist()
         n = math.sqrt(w * w + x * x + y * y + z * z)
         if not 0.0 < n < math.inf:   # zero or non-finite: the array path's nan/inf semantics
             return self.state(qpos, qvel, d.act)
         w, x, y, z = w / n, x / n, y / n, z / n
+        if self.mechanism is not None:
+            return self._mechanism_state_one(d, (w, x, y, z))
         u0, u1, u2 = qvel[v:v + 3].tolist()
         # v_body = R^T v_world, R of quat_to_mat (column i of R dotted with v_world)
         vb = [(1 - 2 * (y * y + z * z)) * u0 + 2 * (x * y + w * z) * u1 + 2 * (x * z - w * y) * u2,
@@ -283,6 +341,49 @@ class VehicleLayout:
         dv = float(d.act[self.engine_act]) if self.engine_act >= 0 else 0.0
         return State(qpos[a:a + 3].copy(), np.array([w, x, y, z]), qvel[v + 3:v + 6].copy(), np.array(vb),
                      qpos[self._slide_q].copy(), qvel[self._slide_v].copy(), dv)
+
+    def _mechanism_state_one(self, d: mujoco.MjData, q: tuple) -> State:
+        """get_state of a mechanism vehicle: :meth:`state`'s operations on one MjData, in its
+        order, so the same bits (tests/test_fast_step.py): q = qpos's quaternion / |q| (state's
+        q), normalized again as quat_to_mat normalizes it before its rotation (so v_body is
+        R(q / |q|)^T v_world, as state's matvec sums it: column i of R dotted with v_world)."""
+        qpos, qvel = d.qpos, d.qvel
+        a, v = self._qpos0, self._dof0
+        w, x, y, z = q
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        p, i, j, k = w / n, x / n, y / n, z / n
+        u0, u1, u2 = qvel[v:v + 3].tolist()
+        vb = [(1 - 2 * (j * j + k * k)) * u0 + 2 * (i * j + p * k) * u1 + 2 * (i * k - p * j) * u2,
+              2 * (i * j - p * k) * u0 + (1 - 2 * (i * i + k * k)) * u1 + 2 * (j * k + p * i) * u2,
+              2 * (i * k + p * j) * u0 + 2 * (j * k - p * i) * u1 + (1 - 2 * (i * i + j * j)) * u2]
+        dv = np.array(float(d.act[self.engine_act])) if self.engine_act >= 0 else 0.0
+        if self._moving_weights:
+            r, rd = self._moving_centre_one(qpos, qvel)
+            r, rd = np.array(r), np.array(rd)
+        else:
+            r, rd = np.zeros(3), np.zeros(3)
+        return State(qpos[a:a + 3].copy(), np.array(q), qvel[v + 3:v + 6].copy(), np.array(vb), r, rd, dv)
+
+    def leaving_hull(self, d: mujoco.MjData) -> bool:
+        """leaving_hull_of(d.qpos) (its default tolerance, this model's hull), for one MjData:
+        on a mechanism vehicle the same comparisons and sums on Python floats, one kinematics
+        pass (positions only); today's layout takes leaving_hull_of."""
+        if self.mechanism is None:
+            return bool(self.leaving_hull_of(d.qpos))
+        qpos = d.qpos
+        for addr, lo, hi in zip(self._stop_q, self._stop_low, self._stop_high):
+            x = qpos[addr]
+            if x <= lo or x >= hi:
+                return True
+        if self._moving.size == 0:
+            return False
+        r = self._positions_one(qpos)[self._moving].tolist()
+        (a0, a1, a2), (c0, c1, c2) = self.semi_axes.tolist(), self.centre.tolist()
+        for x, y, z in r:   # hull_fill_of's sum, t0^2 + t1^2 + t2^2 left to right (x ** 2 of an array is x * x)
+            t0, t1, t2 = (x - c0) / a0, (y - c1) / a1, (z - c2) / a2
+            if t0 * t0 + t1 * t1 + t2 * t2 >= 1.0:
+                return True
+        return False
 
     def set_state(self, d: mujoco.MjData, state: State) -> None:
         """Write a State into d.qpos / d.qvel / d.act (call mj_forward afterwards)."""
@@ -331,17 +432,16 @@ class VehicleLayout:
         r = np.asarray(qpos)[..., self.qpos_slide]
         return np.sum(((r - c) / a) ** 2, axis=-1)
 
-    def at_end_stop_of(self, qpos: np.ndarray, tolerance: float = 1e-3, ranges=None) -> np.ndarray:
+    def at_end_stop_of(self, qpos: np.ndarray, tolerance: float = _END_STOP_TOLERANCE, ranges=None) -> np.ndarray:
         """at_end_stop of each qpos (..., nq) -> (...) bool; ``ranges`` (..., 3, 2) override this
         model's slider ranges."""
         if self.mechanism is not None:   # any limited internal joint at its end stop
             if ranges is not None:
                 raise ValueError("ranges override the three slides of today's vehicles only")
-            joints = [j for b in self.mechanism.moving for j in b.joints if np.all(np.isfinite(j.range))]
-            if not joints:
+            if not self._stop_q:
                 return np.zeros(np.asarray(qpos).shape[:-1], dtype=bool)
-            q = np.asarray(qpos)[..., [j.qpos for j in joints]]
-            lim = np.array([j.range for j in joints])
+            q = np.asarray(qpos)[..., self._stop_q]
+            lim = self._stop_range
             return np.any(q <= lim[:, 0] + tolerance, axis=-1) | np.any(q >= lim[:, 1] - tolerance, axis=-1)
         lim = self.ranges if ranges is None else ranges
         q = np.asarray(qpos)[..., self.qpos_slide]

@@ -148,14 +148,16 @@ class GliderPhysics(VehiclePhysics):
         """|v| [m/s] relative to the water."""
         return float(np.linalg.norm(self.water_velocity()))
 
-    def water_velocity(self) -> np.ndarray:
+    def water_velocity(self, state: State | None = None, rotation: np.ndarray | None = None) -> np.ndarray:
         """v - R^T c (3,) [m/s], body axes: the velocity relative to the water in the current c
-        (opt.wind; the body velocity itself when there is none)."""
-        v = self.body_velocity()
+        (opt.wind; the body velocity itself when there is none). ``state`` (the vehicle_state)
+        and ``rotation`` (vehicle.rotation) of this physics, when the caller has them already
+        (an observation), are not computed again."""
+        v = (state or self.vehicle_state()).velocity
         wind = self.model.opt.wind
         if not np.any(wind):
             return v
-        R = self.vehicle.rotation(self.data.ptr)
+        R = self.vehicle.rotation(self.data.ptr) if rotation is None else rotation
         return v - R.T @ wind
 
     def glide_angle(self) -> float:
@@ -211,6 +213,8 @@ class Sawtooth(base.Task):
         self.switch_times: list[float] = []
         self._obs, self._obs_key = None, None
         self._bounds = self.observation_bounds()
+        # the same, concatenated in the observation's order (outside_bounds compares them at once)
+        self._flat_bounds = tuple(np.concatenate([b[i].reshape(-1) for b in self._bounds.values()]) for i in (0, 1))
         super().__init__(random=random)
 
     @property
@@ -315,9 +319,13 @@ class Sawtooth(base.Task):
         return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
 
     def outside_bounds(self, physics) -> bool:
-        """True when an observation leaves its bounds (the glider tumbles or leaves its window)."""
-        obs = self.get_observation(physics)
-        return any(np.any(obs[k] < lo) or np.any(obs[k] > hi) for k, (lo, hi) in self._bounds.items())
+        """True when an observation leaves its bounds (the glider tumbles or leaves its window):
+        one comparison of them all, concatenated, with the bounds concatenated once (nan is
+        inside, as an element-wise comparison has it)."""
+        self.get_observation(physics)   # computes (or keeps) self._obs
+        obs = np.concatenate([self._obs[k].reshape(-1) for k in self._bounds])
+        lo, hi = self._flat_bounds
+        return bool(np.any(obs < lo) or np.any(obs > hi))
 
     def get_termination(self, physics):
         if physics.mass_leaving_hull() or self.outside_bounds(physics):
@@ -611,13 +619,14 @@ class Waypoint(Sawtooth):
             return collections.OrderedDict((k, v.copy()) for k, v in self._obs.items())
         from movingmass.control.heading import heading
         s = physics.vehicle_state()
+        R = physics.vehicle.rotation(physics.data.ptr)
         psi = float(heading(s.quaternion))
         a, b = self.leg()
         obs = collections.OrderedDict()
         obs["depth"] = -s.position[2:3]
-        obs["gravity"] = physics.gravity_direction()
+        obs["gravity"] = -R[2]   # physics.gravity_direction()
         obs["body_rates"] = s.angular_velocity
-        obs["body_velocity"] = physics.water_velocity()
+        obs["body_velocity"] = physics.water_velocity(s, R)
         obs["mass_position"] = s.mass_position
         obs["mass_velocity"] = s.mass_velocity
         obs["engine_volume"] = np.array([float(s.engine_volume)])

@@ -151,7 +151,7 @@ class Physics(dm_mujoco.Physics):
     def mass_leaving_hull(self) -> bool:
         """True when the mass reaches a slider end stop (the edge of the hull's usable interior)
         or lies outside the hull ellipsoid."""
-        return bool(self.vehicle.leaving_hull_of(self.data.qpos))
+        return self.vehicle.leaving_hull(self.data.ptr)
 
     def vehicle_state(self) -> State:
         """The full physical State (position, quaternion, rates, velocity, mass)."""
