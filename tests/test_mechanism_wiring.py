@@ -176,3 +176,23 @@ def test_scenario_round_trip_and_refusals():
     with pytest.raises(ValueError, match=r"^scenario\.controller\.setpoints names the internal bodies"):
         parse_scenario({"controller": {"setpoints": {"u_x": 1.0}}})
     assert not default_scenario().mechanism and "setpoints" not in default_scenario().to_dict()["controller"]
+
+
+def test_check_model_holds_the_seawing_engine_to_its_actuator_and_site():
+    # The engine check is today's vehicles' one (_check_engine), on the actuator the Seawing's
+    # hydrodynamics name ("pump") and its site: each number named.
+    from movingmass.analysis.seawing import SCENARIO
+    from movingmass.mujoco.model import MODELS_DIR
+    from movingmass.scenario import load_scenario
+    vehicle = load_scenario(SCENARIO).vehicle
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "seawing" / "seawing.xml"))
+    engine = vehicle.buoyancy_engine
+    for change, field in ((dict(position=[0.0, 0.0, 0.01]), r"site_pos\[engine\]"),
+                          (dict(volume_range=[-4e-4, 5e-4]), r"actuator_actrange\[pump\]"),
+                          (dict(max_rate=2e-5), r"actuator_ctrlrange\[pump\]")):
+        bad = {"position": engine.position.tolist(), "volume_range": engine.volume_range.tolist(),
+               "max_rate": engine.max_rate, **change}
+        with pytest.raises(ValueError, match=field):
+            check_model(m, vehicle.with_(buoyancy_engine=bad), hydro="plugin")
+    with pytest.raises(ValueError, match="the model has a buoyancy engine 'pump', VehicleParams none"):
+        check_model(m, vehicle.with_(buoyancy_engine=None), hydro="plugin")

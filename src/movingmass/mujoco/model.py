@@ -721,49 +721,44 @@ def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
         _close(f"geom_pos[{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, geoms[0])}] (hull_centre)",
                m.geom_pos[geoms[0]], params.hull_centre, scale=params.semi_axes.max())
     description = HydroDescription.from_model(m, h)
-    engine = getattr(params, "buoyancy_engine", None)
-    if engine is None and description.engine:
-        raise ValueError(f"model/params mismatch: the model has a buoyancy engine {description.engine!r}, "
-                         f"VehicleParams none")
-    if engine is not None:
-        if not description.engine:
-            raise ValueError(f"model/params mismatch: VehicleParams have a buoyancy engine, body {name!r}'s "
-                             f"hydrodynamics name none")
-        have, where = summary.buoyancy_engine, f"of engine {description.engine!r} on {name!r}"
-        _close(f"site_pos {where} (buoyancy_engine.position)", have.position, engine.position,
-               scale=params.semi_axes.max())
-        _close(f"actuator_actrange {where} (buoyancy_engine.volume_range)", have.volume_range,
-               engine.volume_range)
-        _close(f"actuator_ctrlrange {where} (buoyancy_engine.max_rate)", have.max_rate, engine.max_rate)
-    _compare_hydro(description, HydroDescription.from_params(params, engine=description.engine if engine else ""),
+    engine = _check_engine(m, params, prefix, h, description.engine) if description.engine else ""
+    if not engine and getattr(params, "buoyancy_engine", None) is not None:
+        raise ValueError(f"model/params mismatch: VehicleParams have a buoyancy engine, body {name!r}'s "
+                         f"hydrodynamics name none")
+    _compare_hydro(description, HydroDescription.from_params(params, engine=engine),
                    f"hydrodynamics of {name!r} ({kind})", params)
     # build_model writes no params into such a model: a surface the params give and the MJCF
     # lacks would be flown by the reference only
     _check_surfaces(m, params, prefix, h)
 
 
-def _check_engine(m, params: VehicleParams, prefix: str, body: int) -> str:
-    """The engine actuator's name ("" if none) after checking it against params.buoyancy_engine."""
+def _check_engine(m, params: VehicleParams, prefix: str, body: int, name: str | None = None) -> str:
+    """The engine actuator's name ("" if none) after checking it against params.buoyancy_engine:
+    actuator ``name`` (None: today's ``prefix`` + ENGINE; a mechanism's hydrodynamics name their
+    own) on a site of body ``body``, its site's position, act range and ctrl range."""
     engine = getattr(params, "buoyancy_engine", None)
-    a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + ENGINE)
+    name = prefix + ENGINE if name is None else name
+    hull = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body)
+    a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
     if engine is None:
         if a >= 0:
-            raise ValueError(f"model/params mismatch: the model has a buoyancy engine {prefix + ENGINE!r}, "
+            raise ValueError(f"model/params mismatch: the model has a buoyancy engine {name!r}, "
                              f"VehicleParams none")
         return ""
     if a < 0:
         raise ValueError(f"model/params mismatch: VehicleParams have a buoyancy engine, the model has no "
-                         f"actuator {prefix + ENGINE!r}")
+                         f"actuator {name!r}")
     site = int(m.actuator_trnid[a, 0])
     if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_SITE or m.site_bodyid[site] != body:
-        raise ValueError(f"model/params mismatch: actuator {prefix + ENGINE!r} must act on a site of {prefix + HULL!r}")
-    _close(f"site_pos[{prefix}{ENGINE_SITE}] (buoyancy_engine.position)", m.site_pos[site], engine.position,
+        raise ValueError(f"model/params mismatch: actuator {name!r} must act on a site of {hull!r}")
+    site_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, site) or f"site {site}"
+    _close(f"site_pos[{site_name}] (buoyancy_engine.position)", m.site_pos[site], engine.position,
            scale=params.semi_axes.max())
-    _close(f"actuator_actrange[{prefix}{ENGINE}] (buoyancy_engine.volume_range)", m.actuator_actrange[a],
+    _close(f"actuator_actrange[{name}] (buoyancy_engine.volume_range)", m.actuator_actrange[a],
            engine.volume_range)
-    _close(f"actuator_ctrlrange[{prefix}{ENGINE}] (buoyancy_engine.max_rate)", m.actuator_ctrlrange[a],
+    _close(f"actuator_ctrlrange[{name}] (buoyancy_engine.max_rate)", m.actuator_ctrlrange[a],
            [-engine.max_rate, engine.max_rate])
-    return ENGINE
+    return name
 
 
 def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> None:
@@ -778,7 +773,7 @@ def _check_hydro(m, params: VehicleParams, hydro, prefix: str, geom: int) -> Non
         raise ValueError(f"model/params mismatch: hydro={backend!r} but body {prefix + HULL!r} carries {have}")
     engine = _check_engine(m, params, prefix, body)
     if want_kind is not None:
-        want = HydroDescription.from_params(params, engine=prefix + engine if engine else "")
+        want = HydroDescription.from_params(params, engine=engine)
         if backend == "mujoco_fluid":
             want = dataclasses.replace(want, added_inertia=np.zeros((6, 6)))
         _compare_hydro(HydroDescription.from_model(m, body), want,
