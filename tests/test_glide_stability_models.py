@@ -57,8 +57,8 @@ def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(sl
     # na = 1 (the pump): 21 coordinates. Removed: x, y, heading and the pump's volume; the height
     # stays (the hull's compressibility, 5e-10 1/Pa, makes the buoyancy change with depth even in
     # uniform water: depth_coupled). 17 = the reference's 15 + the rudder servo's pair. The
-    # reference describes the same physics only with the template's rudder held straight
-    # (with_model_surfaces): then every one of the 15 must agree to the reference's own error
+    # scenario's vehicle lists the MJCF's rudder (straight), so with_model_surfaces adds nothing
+    # (the fin is not counted twice): then every one of the 15 must agree to the reference's own error
     # estimate (tolerance, 1.1e-6 here) plus MuJoCo's central-difference round-off (1e-6, as in
     # test_glide_stability's ROGUE bound), and the servo pair to 1e-7 (the hinge is coupled to the
     # hull only through the 1e-12 kg body, 1e-9 of the 1e-3 kg m^2 armature: 4e-8 1/s at -36 1/s;
@@ -70,7 +70,7 @@ def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(sl
         g = glide_from_pitch(p, np.radians(PITCH_DEG), M0, float(SLOCUM.initial.mass_position[2]), depth=20.0)
     K, D = SLOCUM.controller.K, SLOCUM.controller.D
     held, names = with_model_surfaces(p, "slocum")
-    assert names == ("rudder",)
+    assert names == () and held is p and [sf.name for sf in p.surfaces] == ["rudder"]
     s = glide_stability(held, g, K, D)
     lin = mujoco_linearization(p, g, K, D, template="slocum")
     assert s.depth_state and s.eigenvalues.size == 15
@@ -80,9 +80,24 @@ def test_slocum_mujoco_modes_are_the_reference_with_its_rudder_plus_the_servo(sl
     rest = _without(lin.eigenvalues, servo)
     err = np.abs(rest[match_eigenvalues(s.eigenvalues, rest)] - s.eigenvalues)
     assert err.max() < s.tolerance + 1e-6, err
-    # The test can fail: the scenario's vehicle alone (no fin) misses the fin's lateral damping.
-    finless = glide_stability(p, g, K, D).eigenvalues
+    # The test can fail: the vehicle without its fin misses the fin's lateral damping.
+    finless = glide_stability(p.with_(surfaces=[]), g, K, D).eigenvalues
     assert np.abs(rest[match_eigenvalues(finless, rest)] - finless).max() > 0.1
+
+
+def test_with_model_surfaces_gives_a_finless_slocum_the_scenario_s_rudder(slocum):
+    # A user's scenario on models/slocum that lists no surfaces gets the MJCF's rudder held
+    # straight: the very entry slocum_g2.json lists (its position, axes, coefficients, ranges),
+    # so the same modes bit for bit; on the scenario itself it adds nothing (no second fin).
+    p, g = slocum
+    held, names = with_model_surfaces(p.with_(surfaces=[]), "slocum")
+    assert names == ("rudder",)
+    np.testing.assert_array_equal(held.arrays().surface_points, p.arrays().surface_points)
+    np.testing.assert_array_equal(held.arrays().surface_axes, p.arrays().surface_axes)
+    np.testing.assert_array_equal(held.arrays().surface_coeffs, p.arrays().surface_coeffs)
+    np.testing.assert_array_equal(held.arrays().surface_ranges, p.arrays().surface_ranges)
+    K, D = SLOCUM.controller.K, SLOCUM.controller.D
+    assert np.array_equal(glide_stability(held, g, K, D).eigenvalues, glide_stability(p, g, K, D).eigenvalues)
 
 
 def test_slocum_rudder_leaves_the_glide_and_its_vertical_plane_modes(slocum):
@@ -90,10 +105,10 @@ def test_slocum_rudder_leaves_the_glide_and_its_vertical_plane_modes(slocum):
     # the mirror symmetry keeps its derivatives out of the 9 vertical-plane modes.
     p, g = slocum
     K, D = SLOCUM.controller.K, SLOCUM.controller.D
-    held, _ = with_model_surfaces(p, "slocum")
-    g2 = glide_from_pitch(held, np.radians(PITCH_DEG), M0, float(SLOCUM.initial.mass_position[2]))
+    finless = p.with_(surfaces=[])
+    g2 = glide_from_pitch(finless, np.radians(PITCH_DEG), M0, float(SLOCUM.initial.mass_position[2]))
     assert g2.speed == pytest.approx(g.speed, rel=1e-12)
-    a, b = glide_stability(p, g, K, D), glide_stability(held, g, K, D)
+    a, b = glide_stability(finless, g, K, D), glide_stability(p, g, K, D)
     assert np.abs(a.longitudinal - b.longitudinal).max() < a.tolerance
 
 
@@ -120,13 +135,13 @@ def test_phugoid_is_none_when_the_slowest_is_real_and_the_next_complex():
 
 
 def test_glide_stability_cli_on_the_slocum(capsys):
-    # The Slocum scenario's --stability: the linearization with its rudder held straight (named),
-    # the same numbers as glide_stability of with_model_surfaces, and every phugoid eigenvalue
-    # reported is one of the eigenvalues.
+    # The Slocum scenario's --stability: the linearization with its rudder (the scenario's own,
+    # so none added: stability_surfaces empty), the same numbers as glide_stability of
+    # with_model_surfaces, and every phugoid eigenvalue reported is one of the eigenvalues.
     assert main(["glide", "--scenario", str(SCENARIOS / "slocum_g2.json"), "--pitch", str(PITCH_DEG),
                  "--net-buoyancy", str(M0), "--stability", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["stability_surfaces"] == ["rudder"]
+    assert out["stability_surfaces"] == []
     p = SLOCUM.vehicle
     g = glide_from_pitch(p, np.radians(PITCH_DEG), M0, float(SLOCUM.initial.mass_position[2]))
     s = glide_stability(with_model_surfaces(p, "slocum")[0], g, SLOCUM.controller.K, SLOCUM.controller.D)

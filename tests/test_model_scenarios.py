@@ -4,7 +4,8 @@ A new folder copied from another one still passed the model test with the old ve
 in its XML: nothing compared the file with the parameters that the folder's scenario
 (renders/scenarios/*.json, field "model") gives. Here every scenario's vehicle is checked against
 the MJCF of the folder it names (``check_model``: masses, CG, inertia, hull geometry, slides,
-actuators, engine and every number of the plugin instance), and every folder must have one.
+actuators, engine, every number of the plugin instance, and every control surface both ways:
+``every_surface``), and every folder must have one.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def test_folder_mjcf_matches_its_scenario(path):
     m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / name / f"{name}.xml"))
     # Slide ranges: a folder may give its mechanism less travel than the hull allows (Slocum's
     # battery moves +-2.2 cm), never more; everything else must equal the scenario's numbers.
-    check_model(m, params, hydro="plugin", slider_limits=False)
+    check_model(m, params, hydro="plugin", slider_limits=False, every_surface=True)
     hull = slider_ranges(params)
     if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "mass") < 0:
         # An eccentric battery (models/seawing): its slide along e1 stays inside the hull box.
@@ -65,6 +66,28 @@ def test_a_folder_with_another_vehicles_numbers_fails():
     with pytest.raises(ValueError, match="mismatch"):
         check_model(m, load_scenario(data_dir("scenarios") / "rogue_glide.json").vehicle,
                     hydro="plugin", slider_limits=False)
+
+
+def test_a_scenario_without_its_folder_s_surface_fails():
+    # slocum_g2.json's vehicle once listed no surfaces while models/slocum carries the rudder: the
+    # reference flew a finless Slocum (1.5 mm from MuJoCo in 5 s from a 0.02 rad/s yaw rate) and
+    # the check passed, a model being allowed surfaces of its own. Against its own folder it is
+    # refused; a changed coefficient or point is refused too.
+    if not plugin.load():
+        pytest.skip(f"native plugin not available: {plugin.REASON}")
+    import mujoco
+    m = mujoco.MjModel.from_xml_path(str(MODELS_DIR / "slocum" / "slocum.xml"))
+    vehicle = load_scenario(data_dir("scenarios") / "slocum_g2.json").vehicle
+    check_model(m, vehicle, hydro="plugin", slider_limits=False, every_surface=True)
+    finless = vehicle.with_(surfaces=[])
+    check_model(m, finless, hydro="plugin", slider_limits=False)   # build_model's rule: may carry more
+    with pytest.raises(ValueError, match=r"surface body 'rudder' of 'hull' is in no entry of vehicle.surfaces"):
+        check_model(m, finless, hydro="plugin", slider_limits=False, every_surface=True)
+    rudder = vehicle.surfaces[0].to_dict()
+    for key, value in (("K_L", 40.0), ("position", [-0.7, 0.0, -0.16])):
+        changed = vehicle.with_(surfaces=[{**rudder, key: value}])
+        with pytest.raises(ValueError, match=r"vehicle.surfaces\[0\] \('rudder'\)"):
+            check_model(m, changed, hydro="plugin", slider_limits=False, every_surface=True)
 
 
 def test_slocum_battery_travel_is_its_mjcf_slide():

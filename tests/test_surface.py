@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from movingmass.mujoco import callback
+from movingmass.mujoco.hydro import COEFFICIENTS
 from movingmass.mujoco.surface import SurfaceDescription, model_surfaces
 from movingmass.mujoco.wrench import surface_qfrc
 
@@ -376,6 +377,56 @@ def test_the_slocum_rudder_rides_every_backend_and_both_carriers():
     text_model = build_model(vehicle, "callback", model="slocum")
     assert (model_surfaces(plugin_model)[0].description.config()
             == model_surfaces(text_model)[0].description.config())
+
+
+def test_a_scenario_s_rudder_is_written_into_the_template_s_hinged_fin():
+    # slocum_g2.json's vehicle names the template's surface "rudder": build_model writes the
+    # params' numbers into that body (its hinge and servo kept, no second fin), for every
+    # backend's carrier; a fixed deflection on it is refused (the hinge is its deflection).
+    from movingmass._paths import data_dir
+    from movingmass.mujoco.model import build_model
+    from movingmass.scenario import load_scenario
+
+    vehicle = load_scenario(data_dir("scenarios") / "slocum_g2.json").vehicle
+    rudder = vehicle.surfaces[0].to_dict()
+    changed = vehicle.with_(surfaces=[{**rudder, "K_L": 30.0, "position": [-0.7, 0.0, -0.15]}])
+    for hydro in ("plugin", "callback"):
+        m = build_model(changed, hydro, model="slocum")
+        (sf,) = model_surfaces(m)
+        assert sf.name == "rudder" and sf.hinge == mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "rudder")
+        assert sf.description.coefficients[COEFFICIENTS.index("K_L")] == 30.0
+        np.testing.assert_array_equal(m.body_pos[sf.body], [-0.7, 0.0, -0.15])
+    turned = vehicle.with_(surfaces=[{**rudder, "deflection": {"axis": [0, 0, 1], "angle": 0.1}}])
+    with pytest.raises(ValueError, match=r"vehicle.surfaces\[0\] \('rudder'\) turns on the model's hinge 'rudder'"):
+        build_model(turned, "plugin", model="slocum")
+
+
+# The Slocum scenario against itself off the vertical plane: the same twin as
+# test_mujoco_matches_the_reference_with_surfaces (RK4 at 1 ms against DOP853 at 1e-12, the bound
+# RUN_BOUND), started turning: a yaw rate of 0.02 rad/s, or 0.01 m/s of sideslip. The rudder is
+# the scenario's (held straight by its servo in MuJoCo, fixed straight in the reference); the
+# hinge's servo couples to the hull only through its 1e-12 kg body. Measured over 2 s:
+# position / mass position errors 1.5e-13 / 1.1e-12 m (yaw rate), 1.7e-13 / 4.2e-13 m
+# (sideslip): the reference's own 1e-12 tolerance, >= 1e4 below the bound; the fin's own effect
+# (a finless reference, as the scenario was before it listed the rudder) is 7.3e-5 m (yaw rate)
+# and 3.5e-5 m (sideslip): >= 1e3 x the bound. 2 s: ~1 s of CPU per case.
+@pytest.mark.parametrize("start", [{"angular_velocity": [0.0, 0.0, 0.02]}, {"velocity": [0.0, 0.01, 0.0]}],
+                         ids=["yaw rate", "sideslip"])
+def test_slocum_scenario_mujoco_matches_the_reference_off_the_vertical_plane(start):
+    from movingmass._paths import data_dir
+    from movingmass.analysis import validation as V
+    from movingmass.driver import simulate
+    from movingmass.scenario import load_scenario
+
+    sc = load_scenario(data_dir("scenarios") / "slocum_g2.json")
+    sc = sc.with_(initial={**sc.to_dict()["initial"], **start}, t_final=2.0)
+    assert [s.name for s in sc.vehicle.surfaces] == ["rudder"]
+    ref = simulate(sc, "reference").states
+    finless = sc.with_(vehicle={**sc.to_dict()["vehicle"], "surfaces": []})
+    moved = V.max_errors(simulate(finless, "reference").states, ref)
+    assert moved["position"] >= 1e3 * RUN_BOUND, moved
+    err = V.max_errors(ref, simulate(sc, "mujoco").states)
+    assert max(err["position"], err["mass_position"], err["orientation"]) <= RUN_BOUND, err
 
 
 def test_reference_system_reads_the_surfaces_of_a_model():

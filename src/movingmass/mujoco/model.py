@@ -34,7 +34,8 @@ import numpy as np
 from movingmass._paths import data_dir, model_names
 from movingmass.mujoco.hydro import PLUGIN_NAME, TEXT_PREFIX, HydroDescription, hull_carrier
 from movingmass.mujoco.surface import TEXT_PREFIX as SURFACE_PREFIX
-from movingmass.mujoco.surface import add_surfaces, surfaces_to_texts, xml_surfaces_to_texts
+from movingmass.mujoco.surface import (add_surfaces, surfaces_to_texts, write_template_surfaces,
+                                       xml_surfaces_to_texts)
 from movingmass.mujoco.layout import ACTUATORS, ENGINE, HULL, MASS, SLIDER_JOINTS, has_fixed_layout
 from movingmass.mujoco.slots import compiling
 from movingmass.control.laws import equilibrium
@@ -170,9 +171,11 @@ def _patch_vehicle(spec: mujoco.MjSpec, params: VehicleParams, hydro: str, slide
             act.ctrlrange = [-lim, lim]
     engine = _set_engine(spec, hull, getattr(params, "buoyancy_engine", None))
     _set_hydro(spec, hull, geom, params, hydro, engine)
+    # a surface the template carries (models/slocum's rudder) gets the params' numbers in place
+    new = write_template_surfaces(spec, hull, getattr(params, "surfaces", ()))
     if hydro != "plugin":   # a template's surfaces go where the backend's hull goes
         surfaces_to_texts(spec, keep=hydro != "none")
-    add_surfaces(spec, hull, getattr(params, "surfaces", ()), hydro)
+    add_surfaces(spec, hull, new, hydro)
 
 
 ENGINE_SITE = "engine"
@@ -567,13 +570,18 @@ def _quat_mat(q) -> np.ndarray:
 
 
 def check_model(m: mujoco.MjModel, params: VehicleParams | None = None, *, hydro: str | None = None,
-                prefix: str = "", slider_limits: bool = True, slides=None) -> None:
+                prefix: str = "", slider_limits: bool = True, slides=None,
+                every_surface: bool = False) -> None:
     """Raise ValueError naming the first number of ``m`` that differs from ``params``.
 
     Checks gravity, hull mass, CG and inertia, the point mass and its eps inertia, the ellipsoid
     geom (semi-axes, centre), the three slides (axes; ranges equal to ``slides`` (3, 2) [m] when
     given, as build_model's scenario.slide_ranges_of, else inside the hull box), the three force
-    actuators, and the hydrodynamics of backend ``hydro`` (None: whichever the model carries).
+    actuators, the hydrodynamics of backend ``hydro`` (None: whichever the model carries), and
+    each of params.surfaces as a surface body of the hull; with ``every_surface`` also each
+    surface the model carries on the hull as one of params.surfaces (a models/ folder against its
+    own scenario: the reference flies only the params'), else a model may carry more (a
+    template's own, kept by build_model for a scenario that does not name them).
     A vehicle read by its mechanism is checked against its MJCF's one-mass summary instead
     (:func:`_check_mechanism`).
     """
@@ -583,7 +591,7 @@ def check_model(m: mujoco.MjModel, params: VehicleParams | None = None, *, hydro
     if not has_fixed_layout(m, prefix):
         # Any mechanism (models/seawing's battery, whose params may be a scenario's point-mass
         # model of it) against its MJCF's summary (mechanism.vehicle_params).
-        _check_mechanism(m, params, hydro, prefix)
+        _check_mechanism(m, params, hydro, prefix, every_surface)
         return
     hull = _id(m, B.mjOBJ_BODY, prefix + HULL)
     if m.body_parentid[hull] != 0 or m.body_jntnum[hull] != 1 or \
@@ -639,17 +647,25 @@ def check_model(m: mujoco.MjModel, params: VehicleParams | None = None, *, hydro
         _close(f"actuator_gear/gainprm[{prefix}{ACTUATORS[k]}]",
                [m.actuator_gear[a, 0], m.actuator_gainprm[a, 0]], [1.0, 1.0], scale=1.0)
     _check_hydro(m, params, hydro, prefix, geom)
-    _check_surfaces(m, params, prefix, hull)
+    if hydro != "none":   # no water: the surface bodies carry nothing (add_surfaces)
+        _check_surfaces(m, params, prefix, hull, every_surface)
 
 
-def _check_surfaces(m, params: VehicleParams, prefix: str, hull: int) -> None:
+def _check_surfaces(m, params: VehicleParams, prefix: str, hull: int, every: bool = False) -> None:
     """Each of params.surfaces is a surface body of the hull with its point, its (deflected) axes,
     coefficients and ranges. A model may carry more (a template's own, e.g. models/slocum's
-    rudder): those are the template's, not the params'."""
+    rudder): those are the template's, not the params', unless ``every``: then each is refused."""
     from movingmass.mujoco.hydro import COEFFICIENTS
     from movingmass.mujoco.surface import model_surfaces
 
     carried = {s.name: s for s in model_surfaces(m) if s.hull == hull}
+    if every:
+        named = {prefix + sf.name for sf in getattr(params, "surfaces", ())}
+        for name in carried:
+            if name not in named:
+                raise ValueError(f"model/params mismatch: surface body {name!r} of {prefix + HULL!r} "
+                                 f"is in no entry of vehicle.surfaces (the reference would fly "
+                                 f"the vehicle without it)")
     for i, sf in enumerate(getattr(params, "surfaces", ())):
         where = f"vehicle.surfaces[{i}] ({prefix + sf.name!r})"
         got = carried.get(prefix + sf.name)
@@ -678,7 +694,7 @@ _SUMMARY_FIELDS = ("hull_mass", "moving_mass", "hull_cg", "J_b", "hull_centre", 
                    "lift_coeffs", "lift_ranges")
 
 
-def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
+def _check_mechanism(m, params: VehicleParams, hydro, prefix: str, every_surface: bool = False) -> None:
     """check_model for a vehicle read by its mechanism (models/seawing's eccentric battery,
     tests/fixtures/tandem): ``params`` against the one-mass summary of its MJCF
     (mechanism.vehicle_params: the hull with its fixed bodies, moving_mass the moving bodies'
@@ -729,7 +745,7 @@ def _check_mechanism(m, params: VehicleParams, hydro, prefix: str) -> None:
                    f"hydrodynamics of {name!r} ({kind})", params)
     # build_model writes no params into such a model: a surface the params give and the MJCF
     # lacks would be flown by the reference only
-    _check_surfaces(m, params, prefix, h)
+    _check_surfaces(m, params, prefix, h, every_surface)
 
 
 def _check_engine(m, params: VehicleParams, prefix: str, body: int, name: str | None = None) -> str:

@@ -32,7 +32,7 @@ from movingmass.params import ALPHA_RANGE, BETA_RANGE, SURFACE_COEFFICIENTS
 
 __all__ = ["PLUGIN_NAME", "TEXT_PREFIX", "FORCE_COEFFICIENTS", "ATTRIBUTES", "SurfaceDescription",
            "SurfaceBody", "model_surfaces", "is_surface_body", "add_surfaces", "surfaces_to_texts",
-           "xml_surfaces_to_texts"]
+           "xml_surfaces_to_texts", "write_template_surfaces"]
 
 PLUGIN_NAME = "movingmass.surface"
 TEXT_PREFIX = "movingmass_surface:"
@@ -277,6 +277,50 @@ def _is_surface_instance(m: mujoco.MjModel, instance: int) -> bool:
     return int(m.plugin[instance]) == _surface_slot()
 
 
+def _description(sf) -> SurfaceDescription:
+    return SurfaceDescription.from_coefficients(
+        sf.coefficients, forward_axis=sf.forward_axis, down_axis=sf.down_axis,
+        alpha_range=sf.alpha_range, beta_range=sf.beta_range)
+
+
+def write_template_surfaces(spec: mujoco.MjSpec, hull, surfaces) -> tuple:
+    """Write each of ``surfaces`` that names a surface body the template ``spec`` already carries
+    on ``hull`` (models/slocum's rudder) into that body: its point (body pos) and its description
+    (the carrier the template has, plugin instance or callback text), the body's hinge kept, so
+    that a scenario's vehicle describes the template's surface (the reference flies it) and the
+    model flies the scenario's numbers. Call before the carriers move (surfaces_to_texts).
+    Returns the surfaces left for :func:`add_surfaces`. Raises ValueError naming
+    vehicle.surfaces[i] for a fixed deflection on a hinged surface (the hinge is its deflection).
+    """
+    rest = []
+    for i, sf in enumerate(surfaces):
+        body = spec.body(sf.name)
+        instance = None
+        if body is not None and body.plugin.active:
+            instance = next((p for p in spec.plugins if p.name == body.plugin.name
+                             and p.plugin_name == PLUGIN_NAME), None)
+        text = spec.text(TEXT_PREFIX + sf.name) if body is not None else None
+        if body is None or body.parent.name != hull.name or (instance is None and text is None):
+            rest.append(sf)
+            continue
+        quat = np.array([1.0, 0.0, 0.0, 0.0])
+        if sf.deflection is not None and sf.deflection["angle"] != 0.0:
+            if len(body.joints):
+                raise ValueError(f"vehicle.surfaces[{i}] ({sf.name!r}) turns on the model's hinge "
+                                 f"{body.joints[0].name!r}: its deflection is the hinge's (give "
+                                 f"deflection null or angle 0 here)")
+            mujoco.mju_axisAngle2Quat(quat, np.asarray(sf.deflection["axis"], dtype=float),
+                                      float(sf.deflection["angle"]))
+        body.pos = np.asarray(sf.position, dtype=float)
+        body.quat = quat
+        desc = _description(sf)
+        if instance is not None:
+            instance.config = desc.config()
+        else:
+            text.data = desc.text()
+    return tuple(rest)
+
+
 def add_surfaces(spec: mujoco.MjSpec, hull, surfaces, hydro: str) -> None:
     """Give the hull body of ``spec`` one child body per :class:`movingmass.params.Surface`, named
     as the surface, at its position, turned by its fixed deflection (no joint, no mass), with its
@@ -299,9 +343,7 @@ def add_surfaces(spec: mujoco.MjSpec, hull, surfaces, hydro: str) -> None:
             mujoco.mju_axisAngle2Quat(quat, np.asarray(sf.deflection["axis"], dtype=float),
                                       float(sf.deflection["angle"]))
         body = hull.add_body(name=sf.name, pos=np.asarray(sf.position, dtype=float), quat=quat)
-        desc = SurfaceDescription.from_coefficients(
-            sf.coefficients, forward_axis=sf.forward_axis, down_axis=sf.down_axis,
-            alpha_range=sf.alpha_range, beta_range=sf.beta_range)
+        desc = _description(sf)
         if hydro == "none":
             continue
         if hydro == "plugin":
