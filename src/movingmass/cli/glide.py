@@ -228,7 +228,8 @@ def _stability(params, glide, scenario) -> dict:
     zero = (0.0, 0.0, 0.0)
     K = zero if controller.type == "none" else controller.K
     D = controller.D if controller.type in ("damped_potential_shaping", "hold") else zero
-    # The Slocum's rudder is its MJCF's, not its scenario vehicle's: no force in the glide (so the
+    # A surface of the model folder's MJCF that the scenario's vehicle does not list (a user's
+    # Slocum scenario without the rudder slocum_g2.json lists): no force in the glide (so the
     # glide above is the same), but the fin's damping of sideslip and yaw is in its lateral modes.
     params, names = with_model_surfaces(params, scenario.model)
     return {**glide_stability(params, glide, K, D).to_dict(), "stability_surfaces": list(names)}
