@@ -81,3 +81,38 @@ def test_the_seawing_flies_its_own_route(route):
     assert legs[2]["track_max_m"] < 50.0
     lo, hi = m["depth_m"]
     assert task.depth_top - 1.0 < lo and hi < task.depth_bottom + 1.0
+
+
+def test_a_random_policy_flies_more_than_one_step():
+    """gymnasium's check_env on Waypoint-v0 with vehicle="seawing", and `action_space.sample()`
+    (uniform in the drives' ctrlrange, models/seawing: 2 m g on the slide, 2 m g R on the hinge)
+    flies more than one 50 ms step on seeds 0-4. Why it must: from rest, the first step moves
+    the battery at most 0.5 a dt^2. On the slide a <= (2 m g + m g) / m x (1 + m / M) = 35.2
+    m/s^2 (its weight along e1 at worst, the hull's recoil with M = 54.28 + 1.48 kg): 4.4 cm of
+    the 12.8 cm from the start (0.422 m) to the 0.55 m stop; on the hinge alpha <= (2 + 1) m g R
+    / J x 1.02 (J = 0.0222 kg m^2, the hull's roll inertia ~1.1 kg m^2 recoiling) = 208 rad/s^2:
+    0.26 rad, where the start is at most atan(2 mm / 12 mm) = 0.17 rad from gamma = 0 and the stops at +-pi/2. The
+    former +-200 N m spun it into its stop within the first step (an episode of 1 step);
+    measured now 5, 3, 11, 5, 3 steps, the slide's forward stop ending most."""
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import movingmass.envs  # noqa: F401  (registers the ids)
+    env = gym.make("movingmass/Waypoint-v0", vehicle="seawing")
+    with warnings.catch_warnings():
+        # the action is in the drives' units (N, N m, m^3/s), not [-1, 1] (docs/tasks.md)
+        warnings.filterwarnings("ignore", message=".*symmetric and normalized space.*")
+        check_env(env.unwrapped)
+    lengths = []
+    for seed in range(5):
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+        for n in range(1, 2001):
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                break
+        lengths.append(n)
+    env.close()
+    assert min(lengths) > 1, lengths

@@ -87,8 +87,16 @@
       </default>
       <default class="drive">
         <!-- Force [N] on the slide, torque [N m] on the hinge: the steady motions need a
-             feed-forward hold (docs/glider.md, "Seawing"), which a position servo cannot give. -->
-        <motor gear="1" ctrllimited="true" ctrlrange="-200 200"/>
+             feed-forward hold (docs/glider.md, "Seawing"), which a position servo cannot give.
+             Limits twice the battery's weight, 2 m g = 215.82 N, and its moment about the
+             axis, 2 m g R = 3.02148 N m (ours, an estimate: README.md, "Ours"). -->
+        <motor gear="1" ctrllimited="true"/>
+        <default class="slide_drive">
+          <motor ctrlrange="-215.82 215.82"/>
+        </default>
+        <default class="roll_drive">
+          <motor ctrlrange="-3.02148 3.02148"/>
+        </default>
       </default>
     </default>
   </default>
@@ -121,8 +129,8 @@
   </worldbody>
 
   <actuator>
-    <motor name="slide_drive" class="drive" joint="battery_slide"/>
-    <motor name="roll_drive" class="drive" joint="battery_roll"/>
+    <motor name="slide_drive" class="slide_drive" joint="battery_slide"/>
+    <motor name="roll_drive" class="roll_drive" joint="battery_roll"/>
     <!-- The engine: ctrl = dV-dot [m^3/s] within +-1e-5, act = dV within +-5e-4 m^3 (about
          +-0.51 kg; ours, README.md); gain 0: the plugin reads its act. -->
     <general name="pump" site="engine" dyntype="integrator" gaintype="fixed" gainprm="0"
