@@ -112,9 +112,10 @@ def seawing() -> VehicleParams:
 
 # The vehicles of the glider tasks: name -> (parameters, models/ folder, mission glides
 # (glide_angle [rad], speed [m/s], mass_z [m])). The Slocum flies its usual 26 deg at 0.3 m/s with
-# the battery on the long axis.
+# the battery 3 cm below the axis (models/slocum's home; with the hull's CG 2.97 mm below the CB
+# the first moment M3 = 0.451 kg m that comet's pitch relation fits, which also restores its roll).
 VEHICLES = {"rogue": (rogue, "glider", (DEFAULT_MISSION["glide_angle"], DEFAULT_MISSION["speed"], DEFAULT_MISSION["mass_z"])),
-            "slocum": (slocum, "slocum", (np.radians(26.0), 0.3, 0.0)),
+            "slocum": (slocum, "slocum", (np.radians(26.0), 0.3, 0.03)),
             # The Seawing's 35 deg glides (its published spiral's pitch) at 0.3 m/s (net buoyancy
             # +-0.119 kg, within the engine's +-0.51 kg), the battery unrotated: its centre of mass
             # R = 14 mm below the axis, the slide at 0.4217 m (dive) and 0.3821 m (climb).
@@ -148,14 +149,16 @@ class GliderPhysics(VehiclePhysics):
         """|v| [m/s] relative to the water."""
         return float(np.linalg.norm(self.water_velocity()))
 
-    def water_velocity(self) -> np.ndarray:
+    def water_velocity(self, state: State | None = None, rotation: np.ndarray | None = None) -> np.ndarray:
         """v - R^T c (3,) [m/s], body axes: the velocity relative to the water in the current c
-        (opt.wind; the body velocity itself when there is none)."""
-        v = self.body_velocity()
+        (opt.wind; the body velocity itself when there is none). ``state`` (the vehicle_state)
+        and ``rotation`` (vehicle.rotation) of this physics, when the caller has them already
+        (an observation), are not computed again."""
+        v = (state or self.vehicle_state()).velocity
         wind = self.model.opt.wind
         if not np.any(wind):
             return v
-        R = self.vehicle.rotation(self.data.ptr)
+        R = self.vehicle.rotation(self.data.ptr) if rotation is None else rotation
         return v - R.T @ wind
 
     def glide_angle(self) -> float:
@@ -211,6 +214,8 @@ class Sawtooth(base.Task):
         self.switch_times: list[float] = []
         self._obs, self._obs_key = None, None
         self._bounds = self.observation_bounds()
+        # the same, concatenated in the observation's order (outside_bounds compares them at once)
+        self._flat_bounds = tuple(np.concatenate([b[i].reshape(-1) for b in self._bounds.values()]) for i in (0, 1))
         super().__init__(random=random)
 
     @property
@@ -315,9 +320,13 @@ class Sawtooth(base.Task):
         return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
 
     def outside_bounds(self, physics) -> bool:
-        """True when an observation leaves its bounds (the glider tumbles or leaves its window)."""
-        obs = self.get_observation(physics)
-        return any(np.any(obs[k] < lo) or np.any(obs[k] > hi) for k, (lo, hi) in self._bounds.items())
+        """True when an observation leaves its bounds (the glider tumbles or leaves its window):
+        one comparison of them all, concatenated, with the bounds concatenated once (nan is
+        inside, as an element-wise comparison has it)."""
+        self.get_observation(physics)   # computes (or keeps) self._obs
+        obs = np.concatenate([self._obs[k].reshape(-1) for k in self._bounds])
+        lo, hi = self._flat_bounds
+        return bool(np.any(obs < lo) or np.any(obs > hi))
 
     def get_termination(self, physics):
         if physics.mass_leaving_hull() or self.outside_bounds(physics):
@@ -385,8 +394,10 @@ def route_waypoints(leg: float) -> tuple:
 # against its tens of metres of turn radius; here the legs are about three of the vehicle's turn
 # radii R = U / r_max (its heading loop's hardest turn), so that every corner is flown as the
 # same mission whatever the vehicle: ROGUE's R 8.7 m (roll, 0.02 rad/s at 0.173 m/s), 30 m legs
-# in 1000 s (the route takes ~950 s); the Slocum's R 34 m (rudder, 0.0080 rad/s at 0.27 m/s),
-# 100 m legs; the Seawing's R 42 m (battery roll: its slower phase, the climb, turns 0.0058 rad/s
+# in 1000 s (the route takes ~950 s); the Slocum's 100 m legs, set when its R was 34 m (rudder,
+# 0.0080 rad/s at 0.27 m/s) and kept since its rudder was calibrated on comet's turns (R 15.5 m,
+# 0.0174 rad/s: about 45 m legs by the rule; docs/tasks.md, "Roll against rudder"); the
+# Seawing's R 42 m (battery roll: its slower phase, the climb, turns 0.0058 rad/s
 # at its 75 deg rotation, at 0.246 m/s), 150 m legs (3.6 R; on 126 m, 3 R, its last corner
 # comes within 1.7 m of the 50 m track window) in 3600 s (the route takes 3412 s; the flight
 # commands record at most 3600 s). A task's explicit waypoints= and the factory's time_limit= win.
@@ -611,13 +622,14 @@ class Waypoint(Sawtooth):
             return collections.OrderedDict((k, v.copy()) for k, v in self._obs.items())
         from movingmass.control.heading import heading
         s = physics.vehicle_state()
+        R = physics.vehicle.rotation(physics.data.ptr)
         psi = float(heading(s.quaternion))
         a, b = self.leg()
         obs = collections.OrderedDict()
         obs["depth"] = -s.position[2:3]
-        obs["gravity"] = physics.gravity_direction()
+        obs["gravity"] = -R[2]   # physics.gravity_direction()
         obs["body_rates"] = s.angular_velocity
-        obs["body_velocity"] = physics.water_velocity()
+        obs["body_velocity"] = physics.water_velocity(s, R)
         obs["mass_position"] = s.mass_position
         obs["mass_velocity"] = s.mass_velocity
         obs["engine_volume"] = np.array([float(s.engine_volume)])
