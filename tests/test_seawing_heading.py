@@ -38,8 +38,8 @@ def test_the_seawing_variant_acts_on_its_mechanism(env):
     ts = env.reset()
     r = ts.observation["mass_position"]
     assert abs(r[0] - task.dive.mass_position[0]) < 3e-3 and abs(np.hypot(r[1], r[2]) - 0.014) < 1e-12
-    env.step([12.5, -3.25, 1e-6])
-    np.testing.assert_array_equal(ph.data.ctrl[ids], [12.5, -3.25])
+    env.step([12.5, -1.25, 1e-6])   # inside the drives' +-215.82 N and +-3.02148 N m
+    np.testing.assert_array_equal(ph.data.ctrl[ids], [12.5, -1.25])
     assert ph.data.ctrl[ph.vehicle.engine] == 1e-6
     env.step([1e4, -1e4, 1.0])   # clipped to the bounds
     np.testing.assert_array_equal(ph.data.ctrl[ids], ph.model.actuator_ctrlrange[ids, [1, 0]])
