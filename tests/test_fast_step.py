@@ -245,6 +245,10 @@ def test_mechanism_one_state_path_equals_the_batched_functions_on_the_seawing_wa
         np.testing.assert_array_equal(obs["body_velocity"], physics.water_velocity())
         readable = any(np.any(obs[k] < lo) or np.any(obs[k] > hi) for k, (lo, hi) in task._bounds.items())
         assert task.outside_bounds(physics) == readable
+        p, i = physics.data.qpos[layout.qpos_free[:2]], task.target_index
+        if i < len(task.waypoints):   # to_go's route after the target, summed once, is the readable sum
+            rest = np.diff(task.waypoints[i:], axis=0)
+            assert task.to_go(p) == float(np.linalg.norm(task.waypoints[i] - p) + np.hypot(rest[:, 0], rest[:, 1]).sum())
         leaving += layout.leaving_hull(d)
         if ts.last():
             ends += 1
@@ -268,3 +272,17 @@ def test_mechanism_one_state_path_equals_the_batched_functions_on_the_tandem_fix
         _same_state(layout, d)
         leaving += layout.leaving_hull(d)
     assert 0 < leaving < 300, leaving
+
+
+def test_heading_of_one_quaternion_equals_the_batched_heading():
+    """control.heading's Python-float path for one quaternion against its array path: the same
+    IEEE operations give atan2 the same arguments (bit for bit here); 1e-15 allows libm's and
+    numpy's atan2 to differ by an ulp or two of |psi| <= pi (4.4e-16) on other CPUs."""
+    from movingmass.control.heading import heading
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(2000, 4))
+    q *= rng.uniform(0.999, 1.001, (2000, 1)) / np.linalg.norm(q, axis=1, keepdims=True)
+    batched = heading(q)
+    one = np.array([heading(row) for row in q])
+    assert all(isinstance(heading(row), np.float64) for row in q[:3])
+    np.testing.assert_allclose(one, batched, rtol=0, atol=1e-15)

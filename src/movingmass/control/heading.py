@@ -34,6 +34,7 @@ rate omega3 of docs/glider.md (positive to starboard).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -62,6 +63,14 @@ def heading(quaternion) -> np.ndarray:
     """psi (...) [rad] of quaternions (..., 4) (w, x, y, z) body to MuJoCo's world: the long axis's
     compass angle, clockwise seen from above from world +x (see the module doc)."""
     q = np.asarray(quaternion, dtype=float)
+    if q.shape == (4,):
+        # One quaternion (every step of the waypoint task's observation): the same expressions on
+        # Python floats (the same bits: norm's sum of squares left to right, libm's atan2),
+        # without the array machinery.
+        w, x, y, z = q.tolist()
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / n, x / n, y / n, z / n
+        return np.float64(math.atan2(-2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)))
     w, x, y, z = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
     # R e1 = (1 - 2(y^2 + z^2), 2(xy + wz), 2(xz - wy))
     return np.arctan2(-2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))

@@ -317,16 +317,17 @@ class Sawtooth(base.Task):
         obs["engine_volume"] = np.array([float(s.engine_volume)])
         obs["command"] = np.array([-1.0 if self._phase == "dive" else 1.0, g.glide_angle, g.speed])
         self._obs, self._obs_key = obs, key
+        self._obs_flat = np.concatenate([obs[k].reshape(-1) for k in self._bounds])
         return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
 
     def outside_bounds(self, physics) -> bool:
         """True when an observation leaves its bounds (the glider tumbles or leaves its window):
         one comparison of them all, concatenated, with the bounds concatenated once (nan is
         inside, as an element-wise comparison has it)."""
-        self.get_observation(physics)   # computes (or keeps) self._obs
-        obs = np.concatenate([self._obs[k].reshape(-1) for k in self._bounds])
+        self.get_observation(physics)   # computes (or keeps) self._obs and self._obs_flat
         lo, hi = self._flat_bounds
-        return bool(np.any(obs < lo) or np.any(obs > hi))
+        obs = self._obs_flat
+        return bool((obs < lo).any() or (obs > hi).any())
 
     def get_termination(self, physics):
         if physics.mass_leaving_hull() or self.outside_bounds(physics):
@@ -470,6 +471,8 @@ class Waypoint(Sawtooth):
                              "(the first from the start at the origin)")
         self.waypoints, self.current, self.arrival_radius = pts, np.array([c[0], c[1], 0.0]), radius
         self._starts = np.vstack([np.zeros(2), pts[:-1]])   # each leg's start
+        # the length of the route after each waypoint [m] (to_go's sum, computed once)
+        self._rest = [np.hypot(r[:, 0], r[:, 1]).sum() for r in (np.diff(pts[i:], axis=0) for i in range(len(pts)))]
         self._extent = float(np.abs(pts).max()) + TRACK_WINDOW
         self.target_index = 0
         self.arrival_times: list[float] = []
@@ -503,8 +506,7 @@ class Waypoint(Sawtooth):
         i = self.target_index
         if i >= len(self.waypoints):
             return 0.0
-        rest = np.diff(self.waypoints[i:], axis=0)
-        return float(np.linalg.norm(self.waypoints[i] - p) + np.hypot(rest[:, 0], rest[:, 1]).sum())
+        return float(np.linalg.norm(self.waypoints[i] - p) + self._rest[i])
 
     # ----- specs -------------------------------------------------------------------------------
     def observation_bounds(self) -> collections.OrderedDict:
@@ -540,16 +542,16 @@ class Waypoint(Sawtooth):
         high = np.array([a.ctrlrange[1] for a in acts], dtype=float)
         if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
             raise ValueError(f"the actuators of {body.name!r} must have a finite ctrlrange (the action's bounds)")
-        self._drives = (physics.model.ptr, (ids, low, high))
+        rate = self._rate_max
+        self._drives = (physics.model.ptr, (ids, low, high), (np.append(low, -rate), np.append(high, rate)))
         return self._drives[1]
 
     def _bounds_of(self, physics) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the action (the drives' ctrlranges and the pump's rate, cached with them)."""
         drives = self.drives(physics)
         if drives is None:
             return -self._action_max, self._action_max
-        _, low, high = drives
-        rate = self._rate_max
-        return np.append(low, -rate), np.append(high, rate)
+        return self._drives[2]
 
     def action_spec(self, physics):
         if self.drives(physics) is not None:
@@ -639,6 +641,7 @@ class Waypoint(Sawtooth):
         obs["cross_track"] = np.array([self.cross_track(s.position)])
         obs["current"] = self.current[:2].copy()
         self._obs, self._obs_key = obs, key
+        self._obs_flat = np.concatenate([obs[k].reshape(-1) for k in self._bounds])
         return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
 
     def get_termination(self, physics):
