@@ -178,7 +178,10 @@ class EccentricBatteryServo:
         s_set = self.slide_setpoint(glide, g, angular_velocity)
         g_set = float(np.clip(roll, *self.roll_travel))
         force = -m * grav * g[0] - m * (self.omega_n ** 2 * (s - s_set) + 2 * self.zeta * self.omega_n * sd)
-        c = np.asarray(mass_position, dtype=float) - np.array([s, 0.0, 0.0])   # off the axis
-        carry = -np.cross(c, m * grav * g)[0]
+        # -(c x m g Gamma)_1 with c = r - (s, 0, 0) off the axis: np.cross's first component,
+        # c_2 b_3 - c_3 b_2, on floats (c_2, c_3 = r_2, r_3)
+        _, c2, c3 = np.asarray(mass_position, dtype=float).tolist()
+        mg = m * grav
+        carry = -(c2 * (mg * float(g[2])) - c3 * (mg * float(g[1])))
         torque = carry - self.axis_inertia * (self.omega_roll ** 2 * (gamma - g_set) + 2 * self.zeta * self.omega_roll * gd)
         return np.array([force, torque]), _pump(self, glide, engine_volume, pump)

@@ -43,6 +43,8 @@ Slocum, and what it cannot.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from movingmass.control.heading import BatteryRollAutopilot, RollAutopilot, RudderAutopilot, heading, wrap_angle
@@ -60,6 +62,9 @@ DEFAULT_LOOKAHEAD = 20.0
 def compass_vector(angle) -> np.ndarray:
     """(..., 2) world (x, y) unit vector of compass angle(s) [rad]: (cos a, -sin a)."""
     a = np.asarray(angle, dtype=float)
+    if a.ndim == 0:   # one angle (the pilot, every step): libm's cos and sin, as numpy's here
+        x = float(a)
+        return np.array([math.cos(x), -math.sin(x)])
     return np.stack([np.cos(a), -np.sin(a)], axis=-1)
 
 
@@ -73,6 +78,8 @@ def right_normal(direction) -> np.ndarray:
     """(..., 2): the world (x, y) unit vector 90 deg to starboard of ``direction`` (clockwise seen
     from above): (d_y, -d_x)."""
     d = np.asarray(direction, dtype=float)
+    if d.shape == (2,):
+        return np.array([d[1], -d[0]])
     return np.stack([d[..., 1], -d[..., 0]], axis=-1)
 
 
