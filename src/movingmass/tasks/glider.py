@@ -301,10 +301,16 @@ class Sawtooth(base.Task):
             self.switch_times.append(float(physics.data.time))
 
     def get_observation(self, physics):
+        return collections.OrderedDict((k, v.copy()) for k, v in self._observation(physics).items())
+
+    def _observation(self, physics) -> collections.OrderedDict:
+        """The observation of the physics' state, computed once per state (the termination reads
+        it too): the cached dict itself (get_observation hands out copies), and its values
+        concatenated, self._obs_flat."""
         key = (physics.data.time, physics.data.qpos.tobytes(), physics.data.qvel.tobytes(),
                physics.data.act.tobytes(), self._phase)
         if self._obs is not None and self._obs_key == key:   # reward, termination, observation
-            return collections.OrderedDict((k, v.copy()) for k, v in self._obs.items())
+            return self._obs
         s = physics.vehicle_state()
         g = self.commanded
         obs = collections.OrderedDict()
@@ -318,13 +324,13 @@ class Sawtooth(base.Task):
         obs["command"] = np.array([-1.0 if self._phase == "dive" else 1.0, g.glide_angle, g.speed])
         self._obs, self._obs_key = obs, key
         self._obs_flat = np.concatenate([obs[k].reshape(-1) for k in self._bounds])
-        return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
+        return obs
 
     def outside_bounds(self, physics) -> bool:
         """True when an observation leaves its bounds (the glider tumbles or leaves its window):
         one comparison of them all, concatenated, with the bounds concatenated once (nan is
         inside, as an element-wise comparison has it)."""
-        self.get_observation(physics)   # computes (or keeps) self._obs and self._obs_flat
+        self._observation(physics)   # computes (or keeps) self._obs and self._obs_flat
         lo, hi = self._flat_bounds
         obs = self._obs_flat
         return bool((obs < lo).any() or (obs > hi).any())
@@ -617,11 +623,11 @@ class Waypoint(Sawtooth):
         self._progress = self._to_go - to_go
         self._to_go = to_go
 
-    def get_observation(self, physics):
+    def _observation(self, physics) -> collections.OrderedDict:
         key = (physics.data.time, physics.data.qpos.tobytes(), physics.data.qvel.tobytes(),
                physics.data.act.tobytes(), self.target_index)
         if self._obs is not None and self._obs_key == key:
-            return collections.OrderedDict((k, v.copy()) for k, v in self._obs.items())
+            return self._obs
         from movingmass.control.heading import heading
         s = physics.vehicle_state()
         R = physics.vehicle.rotation(physics.data.ptr)
@@ -642,7 +648,7 @@ class Waypoint(Sawtooth):
         obs["current"] = self.current[:2].copy()
         self._obs, self._obs_key = obs, key
         self._obs_flat = np.concatenate([obs[k].reshape(-1) for k in self._bounds])
-        return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
+        return obs
 
     def get_termination(self, physics):
         if self.done or physics.mass_leaving_hull() or self.outside_bounds(physics):
