@@ -14,7 +14,13 @@ One control step (10 RK4 physics steps of 5 ms, native plugin) of
                vehicle.Physics.step), with the controls the fast step applied, on its own MjData
 Each variant's cost is its CPU time (time.process_time), the median over --repeat rounds.
 
+--episode N prints instead the CPU time per control step of N steps of one episode,
+``env.step(policy(ts))`` (the pilot included), and imports nothing else of movingmass: run it
+with PYTHONPATH on another tree (main before a change) alternately with this one to compare
+the two.
+
 Command (docs/benchmarks.md): PYTHONPATH=src .venv/bin/python benchmarks/bench_mechanism_step.py
+(and --episode 2000)
 """
 
 from __future__ import annotations
@@ -48,9 +54,12 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=200, help="control steps per round and variant")
     parser.add_argument("--repeat", type=int, default=11, help="rounds (every variant once in each)")
     parser.add_argument("--seed", type=int, default=0, help="of the shuffled order")
+    parser.add_argument("--episode", type=int, default=0, help="time N steps of one episode instead")
     args = parser.parse_args(argv)
-    if args.steps < 1 or args.repeat < 1:
-        parser.error("--steps and --repeat must be positive")
+    if args.steps < 1 or args.repeat < 1 or args.episode < 0:
+        parser.error("--steps and --repeat must be positive, --episode not negative")
+    if args.episode:
+        return _episode(args.episode)
 
     fast, batched = _environment(), _environment()
     _batched(batched)
@@ -114,6 +123,19 @@ def main(argv=None) -> int:
     print("|---|---|---|---|")
     for name in variants:
         print(f"| {name} | {med[name]:.1f} | {spread(times[name])} | {med[name] / med['raw']:.2f}x |")
+    return 0
+
+
+def _episode(n: int) -> int:
+    env = _environment()
+    policy = baselines.make_policy("pilot", env)
+    ts = env.reset()
+    t0 = time.process_time()
+    for _ in range(n):
+        ts = env.step(policy(ts))
+    spent = time.process_time() - t0
+    print(f"{header(f'Seawing glider/waypoint with the pilot, {n} control steps of one episode, CPU time')}\n"
+          f"{spent / n * 1e6:.1f} us/control step (last reward {ts.reward!r})")
     return 0
 
 
