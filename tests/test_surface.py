@@ -416,6 +416,7 @@ def test_slocum_scenario_mujoco_matches_the_reference_off_the_vertical_plane(sta
     from movingmass._paths import data_dir
     from movingmass.analysis import validation as V
     from movingmass.driver import simulate
+    from movingmass.reference.run import simulate_reference
     from movingmass.scenario import load_scenario
 
     sc = load_scenario(data_dir("scenarios") / "slocum_g2.json")
@@ -423,9 +424,31 @@ def test_slocum_scenario_mujoco_matches_the_reference_off_the_vertical_plane(sta
     assert [s.name for s in sc.vehicle.surfaces] == ["rudder"]
     ref = simulate(sc, "reference").states
     finless = sc.with_(vehicle={**sc.to_dict()["vehicle"], "surfaces": []})
-    moved = V.max_errors(simulate(finless, "reference").states, ref)
+    # the equations without the fin (simulate's reference would give the finless scenario the
+    # model's rudder back: test_a_scenario_without_the_rudder_flies_the_model_s_rudder_in_both)
+    moved = V.max_errors(simulate_reference(finless), ref)
     assert moved["position"] >= 1e3 * RUN_BOUND, moved
     err = V.max_errors(ref, simulate(sc, "mujoco").states)
+    assert max(err["position"], err["mass_position"], err["orientation"]) <= RUN_BOUND, err
+
+
+# A user's Slocum scenario without the rudder: MuJoCo flies the MJCF's rudder (its servo at ctrl 0
+# holds it straight; the fin's force acts on the hinge's axis, so no moment sags it), and the
+# reference of simulate takes the template's surfaces the vehicle lacks, held straight
+# (with_model_surfaces), so both fly the same vehicle. The twin and bound of the test above; before
+# the reference took the rudder the two parted by the fin's effect, 7.3e-5 m over 2 s (>= 1e3 x
+# the bound). Measured over 2 s: 1.5e-13 / 1.1e-12 m (position / mass position), as the listed rudder's.
+def test_a_scenario_without_the_rudder_flies_the_model_s_rudder_in_both():
+    from movingmass._paths import data_dir
+    from movingmass.analysis import validation as V
+    from movingmass.driver import simulate
+    from movingmass.scenario import load_scenario
+
+    sc = load_scenario(data_dir("scenarios") / "slocum_g2.json")
+    sc = sc.with_(initial={**sc.to_dict()["initial"], "angular_velocity": [0.0, 0.0, 0.02]}, t_final=2.0,
+                  vehicle={**sc.to_dict()["vehicle"], "surfaces": []})
+    mujoco_run = simulate(sc, "mujoco")
+    err = V.max_errors(simulate(sc, "reference").states, mujoco_run.states)
     assert max(err["position"], err["mass_position"], err["orientation"]) <= RUN_BOUND, err
 
 
@@ -511,3 +534,30 @@ def test_a_surface_given_by_its_area_is_its_coefficients():
     with pytest.raises(ValueError, match=r"vehicle.surfaces\[0\].area is required"):
         parse_scenario({"vehicle": {"surfaces": [{"name": "fin", "position": [0, 0, 0],
                                                    "lift_slope": 2.0}]}})
+
+
+def test_reference_refuses_a_model_s_unlisted_surface_that_mujoco_does_not_hold_straight(tmp_path, capsys):
+    # The Slocum's rudder on a bare motor instead of its position servo: at ctrl 0 nothing holds
+    # the hinge, so the fin swings with the flow in MuJoCo; the reference cannot fly that, so
+    # simulate --model reference refuses in one line naming the surface and the options, exit 2,
+    # nothing written (the scenario lacks the rudder: with_model_surfaces would add it).
+    import json
+
+    from movingmass._paths import data_dir
+    from movingmass.cli import main
+    from movingmass.mujoco.model import template_path
+
+    servo = '<position name="rudder" joint="rudder" kp="0.5" kv="0.05" ctrllimited="true"\n              ctrlrange="-0.425 0.425"/>'
+    xml = template_path("slocum").read_text()
+    assert servo in xml
+    (tmp_path / "slocum_motor.xml").write_text(xml.replace(servo, '<motor name="rudder" joint="rudder"/>'))
+    sc = json.loads((data_dir("scenarios") / "slocum_g2.json").read_text())
+    sc["model"] = str(tmp_path / "slocum_motor.xml")
+    sc["vehicle"]["surfaces"] = []
+    sc["t_final"] = 0.1
+    (tmp_path / "sc.json").write_text(json.dumps(sc))
+    out = tmp_path / "run.npz"
+    assert main(["simulate", "--scenario", str(tmp_path / "sc.json"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "'rudder'" in err and "vehicle.surfaces" in err and "--model mujoco" in err, err
+    assert not out.exists()

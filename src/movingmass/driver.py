@@ -89,6 +89,32 @@ def model_name(run: Trajectory) -> str:
     return run.model if run.model == "reference" else f"{run.model}, {run.backend}"
 
 
+def _may_carry_surfaces(model: str) -> bool:
+    """Whether the MJCF of template ``model`` may carry a control surface: False only for a
+    models/ folder whose text names neither the surface plugin nor the callback's surface text
+    and includes no file, so that such a vehicle's reference runs without importing MuJoCo."""
+    from movingmass._paths import data_dir, model_names
+    if model not in model_names():
+        return True
+    text = (data_dir("models") / model / f"{model}.xml").read_text()
+    return any(key in text for key in ("movingmass.surface", "movingmass_surface:", "<include"))
+
+
+def _with_model_surfaces(scenario: Scenario) -> Scenario:
+    """``scenario`` with the surfaces of its model's MJCF that its vehicle does not list, held
+    straight: MuJoCo flies them (a hinged one held straight by its servo at ctrl 0), so the
+    one-mass reference must too (movingmass.mujoco.mechanism.with_model_surfaces; it refuses a
+    surface MuJoCo would not hold straight, ValueError naming it)."""
+    if not _may_carry_surfaces(scenario.model):
+        return scenario
+    from movingmass.mujoco.mechanism import with_model_surfaces
+    vehicle, added = with_model_surfaces(scenario.vehicle, scenario.model)
+    if not added:
+        return scenario
+    return scenario.with_(vehicle={**scenario.to_dict()["vehicle"],
+                                   "surfaces": [sf.to_dict() for sf in vehicle.surfaces]})
+
+
 def _simulate(scenario: Scenario, model: str, hydro: str, progress, **options) -> Trajectory:
     if model not in MODELS:
         raise ValueError(f"model must be one of {MODELS}, got {model!r}")
@@ -105,7 +131,7 @@ def _simulate(scenario: Scenario, model: str, hydro: str, progress, **options) -
         return Trajectory(scenario.times, states, model, "DOP853", scenario, internal)
     if model == "reference":
         from movingmass.reference.run import simulate_reference
-        states = simulate_reference(scenario, progress=progress)
+        states = simulate_reference(_with_model_surfaces(scenario), progress=progress)
         return Trajectory(scenario.times, states, model, "DOP853", scenario)
     from movingmass.mujoco.plugin import default_backend
     from movingmass.mujoco.simulate import simulate_mujoco_run

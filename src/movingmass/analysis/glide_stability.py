@@ -37,6 +37,7 @@ from movingmass.analysis.glide import (
     jacobian_coordinates,
     steady_glide,
 )
+from movingmass.mujoco.mechanism import with_model_surfaces  # noqa: F401 (re-exported: the driver uses it too)
 from movingmass.params import VehicleParams
 from movingmass.reference.equations import case2_to_state, state_to_case2
 from movingmass.state import State, gravity_direction, pitch_from_gravity
@@ -101,29 +102,6 @@ def _structural_bases(glide: SteadyGlide, depth: bool = False):
     even = eye[:, np.r_[0, _EVEN + 1]] if depth else eye[:, _EVEN]
     odd = eye[:, _ODD + off]
     return even @ null_space((even.T @ w)[None, :]), odd @ null_space((odd.T @ h)[None, :])
-
-
-def with_model_surfaces(params: VehicleParams, model: str) -> tuple[VehicleParams, tuple[str, ...]]:
-    """``params`` with the control surfaces that the model folder ``model``'s MJCF carries and
-    params does not (models/slocum's rudder), fixed at their body's pose, a hinged one straight
-    (deflection 0: the servo's ctrl of a straight glide), and their names. Such a surface gives
-    no force in a vertical-plane glide, so the glide is unchanged, but its force's derivatives
-    (the fin's side force against sideslip and yaw rate) are the model's lateral physics: without
-    them the Slocum's lateral modes are a finless hull's (docs/stability.md, "MuJoCo's
-    linearization per model"). The reference has no hinge: a servo's own modes are MuJoCo's only.
-    ValueError as build_model."""
-    from movingmass.mujoco.mechanism import _reference_surfaces
-    from movingmass.mujoco.model import build_model
-    from movingmass.mujoco.surface import model_surfaces
-    m = build_model(params, model=model)
-    own = {sf.name for sf in params.surfaces}
-    extra = [sf for sf in model_surfaces(m) if sf.name not in own]
-    if not extra:
-        return params, ()
-    entries = [e for hull in sorted({sf.hull for sf in extra})
-               for e in _reference_surfaces(m, hull, "", {sf.name: 0.0 for sf in extra if sf.hinge >= 0 and sf.hull == hull})]
-    entries = [e for e in entries if e["name"] not in own]
-    return params.with_(surfaces=[sf.to_dict() for sf in params.surfaces] + entries), tuple(e["name"] for e in entries)
 
 
 def _sorted(ev: np.ndarray) -> np.ndarray:

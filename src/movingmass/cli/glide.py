@@ -222,7 +222,8 @@ def _battery_spiral(scenario, slide: float, roll_deg: float, engine_volume: floa
 def _stability(params, glide, scenario) -> dict:
     """The --stability keys: the glide's modes under the controller's gains about the glide, with
     the control surfaces of the scenario's model folder held straight (stability_surfaces)."""
-    from movingmass.analysis.glide_stability import glide_stability, with_model_surfaces
+    from movingmass.analysis.glide_stability import glide_stability
+    from movingmass.mujoco.mechanism import with_model_surfaces
 
     controller = scenario.controller
     zero = (0.0, 0.0, 0.0)

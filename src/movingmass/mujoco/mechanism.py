@@ -683,6 +683,51 @@ def _reference_surfaces(m: mujoco.MjModel, hull: int, prefix: str, deflections) 
     return out
 
 
+def with_model_surfaces(params, model: str):
+    """(``params`` with the control surfaces that the model folder ``model``'s MJCF carries and
+    params does not (a scenario without models/slocum's rudder), fixed at their body's pose, a
+    hinged one straight, and their names).
+
+    Straight is where MuJoCo holds such a surface in a run: nothing sets its servo's ctrl (a
+    scenario schedules only the surfaces it lists, or a mechanism's), so a position servo at
+    ctrl 0 holds the hinge at qpos 0, and the surface's force acts on the hinge's axis (the hinge
+    runs through the surface's point, mjplugin/surface.c), so it has no moment to sag it (the
+    Slocum's rudder: |qpos| <= 1e-12 rad over 5 s from a yaw-rate start, tests/test_surface.py).
+    Such a surface gives no force in a vertical-plane glide, but its force's derivatives (the
+    fin's side force against sideslip and yaw rate) are the model's lateral physics, so the
+    reference of ``simulate`` and ``glide --stability`` carry it (docs/model.md, ``vehicle.surfaces``).
+
+    Raises ValueError as build_model, and naming the surface where MuJoCo would not hold it
+    straight: a hinge without exactly one position servo on it, or with a non-zero ref (qpos0).
+    """
+    from movingmass.mujoco.model import build_model
+    from movingmass.mujoco.surface import model_surfaces
+    m = build_model(params, model=model)
+    own = {sf.name for sf in params.surfaces}
+    extra = [sf for sf in model_surfaces(m) if sf.name not in own]
+    if not extra:
+        return params, ()
+    for sf in extra:
+        if sf.hinge < 0:
+            continue
+        hinge = _name(m, mujoco.mjtObj.mjOBJ_JOINT, sf.hinge)
+        acts = [_actuator(m, a, hinge) for a in range(m.nu)
+                if int(m.actuator_trntype[a]) in (int(mujoco.mjtTrn.mjTRN_JOINT),
+                                                  int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+                and int(m.actuator_trnid[a, 0]) == sf.hinge]
+        q0 = float(m.qpos0[m.jnt_qposadr[sf.hinge]])
+        if len(acts) != 1 or acts[0].kind != "position" or q0 != 0.0:
+            raise ValueError(f"scenario.model {model!r}: surface {sf.name!r}, which vehicle.surfaces does "
+                             f"not list, turns on hinge {hinge!r} ({[(a.name, a.kind) for a in acts]}, ref "
+                             f"{q0!r}), where MuJoCo does not hold it straight: the reference cannot fly it "
+                             f"(use --model mujoco)")
+    entries = [e for hull in sorted({sf.hull for sf in extra})
+               for e in _reference_surfaces(m, hull, "", {sf.name: 0.0 for sf in extra
+                                                          if sf.hinge >= 0 and sf.hull == hull})]
+    entries = [e for e in entries if e["name"] not in own]
+    return params.with_(surfaces=[sf.to_dict() for sf in params.surfaces] + entries), tuple(e["name"] for e in entries)
+
+
 def _hat(x) -> np.ndarray:
     from movingmass._linalg import hat
     return hat(np.asarray(x, dtype=float))
