@@ -62,6 +62,7 @@ __all__ = [
     "glide_eigenvalues",
     "glide_from_pitch",
     "glide_jacobian",
+    "depth_jacobian",
     "jacobian_coordinates",
     "glide_quaternion",
     "holding_force",
@@ -652,6 +653,20 @@ def glide_jacobian(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0),
     return _central_jacobian(rate, y0[coords], step)
 
 
+def depth_jacobian(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),
+                   step: float = 1e-7) -> np.ndarray | None:
+    """:func:`glide_jacobian` with ``depth=True`` (17, 17) where the glide's linearization keeps the
+    depth as a state: a water column (``params.has_ocean``) whose buoyancy changes with the depth
+    there, i.e. the b_z column not exactly zero. None otherwise (no column; a constant-density
+    table with an incompressible hull, or the table's held end: the depth is then a structural
+    zero like the heading, and the 16-coordinate Jacobian, whose entries are this one's without
+    b_z bit for bit (the same field evaluations, column by column), is the glide's)."""
+    if not params.arrays().has_ocean:
+        return None
+    jac = glide_jacobian(params, glide, K, D, step, depth=True)
+    return jac if np.any(jac[:, 0]) else None
+
+
 def glide_eigenvalues(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), D=(0.0, 0.0, 0.0),
                       step: float = 1e-7) -> np.ndarray:
     """Eigenvalues [1/s] of the full reference vector field linearized at ``glide``.
@@ -663,10 +678,9 @@ def glide_eigenvalues(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.
     In a water column whose buoyancy changes with depth the depth is a state too (the Jacobian
     with ``depth=True``, docs/stability.md "Glides in a water column"): 15 eigenvalues.
     """
-    depth = params.arrays().has_ocean
-    jac = glide_jacobian(params, glide, K, D, step, depth=depth)
-    if depth and not np.any(jac[:, 0]):   # the buoyancy does not change with depth here
-        jac = jac[1:, 1:]
+    jac = depth_jacobian(params, glide, K, D, step)
+    if jac is None:   # no column, or its buoyancy does not change with depth here
+        jac = glide_jacobian(params, glide, K, D, step)
     ev = np.linalg.eigvals(jac)
     ev = np.delete(ev, np.argsort(np.abs(ev))[:2])
     return ev[np.argsort(-ev.real, kind="stable")]

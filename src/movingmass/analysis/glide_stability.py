@@ -33,6 +33,7 @@ from movingmass._progress import bar, meter
 from movingmass.analysis.glide import (
     JACOBIAN_SLICE,
     SteadyGlide,
+    depth_jacobian,
     glide_jacobian,
     jacobian_coordinates,
     steady_glide,
@@ -115,14 +116,16 @@ def depth_coupled(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0), 
     (``params.has_ocean``) whose buoyancy changes with the depth there, i.e. a column of the
     17-coordinate Jacobian along b_z that is not exactly zero (a constant-density table with an
     incompressible hull, or its held end beyond the table, leaves it exactly zero: the depth is
-    then a structural zero like the heading, and the 14 modes are today's, bit for bit)."""
-    if not params.arrays().has_ocean:
-        return False
-    return bool(np.any(glide_jacobian(params, glide, _gains("K", K), _gains("D", D), step, depth=True)[:, 0]))
+    then a structural zero like the heading, and the 14 modes are today's, bit for bit):
+    :func:`movingmass.analysis.glide.depth_jacobian` is not None."""
+    return depth_jacobian(params, glide, _gains("K", K), _gains("D", D), step) is not None
 
 
-def _modes(params, glide, K, D, step, depth=False):
-    jac = glide_jacobian(params, glide, K, D, step, depth=depth)
+def _modes(params, glide, K, D, step, depth=False, jac=None):
+    """(eigenvalues, longitudinal, lateral) of the glide's Jacobian (``jac`` when the caller has
+    it, else glide_jacobian's at ``step``) without its structural zeros."""
+    if jac is None:
+        jac = glide_jacobian(params, glide, K, D, step, depth=depth)
     c_long, c_lat = _structural_bases(glide, depth)
     c = np.hstack([c_long, c_lat])
     m = c.T @ jac @ c
@@ -221,15 +224,16 @@ def glide_stability(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0)
     K, D = _gains("K", K), _gains("D", D)
     if not np.isfinite(step) or step <= 0:
         raise ValueError(f"step must be a positive number, got {step!r}")
-    depth = depth_coupled(params, glide, K, D, step)
-    ev, lon, lat = _modes(params, glide, K, D, step, depth)
+    column = depth_jacobian(params, glide, K, D, step)   # the Jacobian with the depth, or None
+    depth = column is not None
+    ev, lon, lat = _modes(params, glide, K, D, step, depth, column)
     coarse, _, _ = _modes(params, glide, K, D, 10 * step, depth)
     # Error estimate: twice the change from step to 10 step. Round-off (~1/step) makes the change
     # 0.9-1.1 times the error at step; a Jordan block (a neutral mass under K = 0) splits by the
     # square root of the round-off, and the change is (1 - 10^-1/2) = 0.68 of the split: twice
     # the change covers both. (Truncation, ~step^2, is then overestimated, which is safe.)
     tol = 2.0 * float(np.abs(ev - coarse[match_eigenvalues(ev, coarse)]).max())
-    mode = _depth_mode(params, glide, K, D, step) if depth else None
+    mode = _depth_mode(glide, column) if depth else None
     order = np.lexsort((-ev.imag, -ev.real))
     ev = ev[order]
     kind = None
@@ -248,14 +252,13 @@ def glide_stability(params: VehicleParams, glide: SteadyGlide, K=(0.0, 0.0, 0.0)
 _DEPTH_PARTICIPATION = 0.25
 
 
-def _depth_mode(params, glide, K, D, step) -> np.ndarray:
-    """The depth mode: the eigenvalues (decreasing real part) of C^T J C (glide_jacobian with the
-    depth, C the bases of :func:`_structural_bases`) whose depth participation factor
+def _depth_mode(glide, jac: np.ndarray) -> np.ndarray:
+    """The depth mode: the eigenvalues (decreasing real part) of C^T J C (J = ``jac``,
+    glide_jacobian with the depth, C the bases of :func:`_structural_bases`) whose depth participation factor
     |(e_d . v_k)(w_k . e_d)| (right and left eigenvectors in the 17 coordinates, w_k . v_k = 1;
     unit-free) exceeds _DEPTH_PARTICIPATION (or is the largest): one real mode for a glide, a
     pair for a float."""
     from scipy.linalg import eig
-    jac = glide_jacobian(params, glide, K, D, step, depth=True)
     c = np.hstack(_structural_bases(glide, True))
     ev, left, right = eig(c.T @ jac @ c, left=True, right=True)
     v, w = c @ right, c @ left.conj()                      # columns: v_k, w_k (w_k^T J = lambda_k w_k^T)
@@ -423,8 +426,9 @@ def mode_start(params: VehicleParams, glide: SteadyGlide, mode: complex, amplitu
     if not np.isfinite(amplitude) or amplitude <= 0:
         raise ValueError(f"amplitude must be a positive number, got {amplitude!r}")
     K, D = _gains("K", K), _gains("D", D)
-    depth = depth_coupled(params, glide, K, D, step)
-    jac = glide_jacobian(params, glide, K, D, step, depth=depth)
+    column = depth_jacobian(params, glide, K, D, step)   # the Jacobian with the depth, or None
+    depth = column is not None
+    jac = column if depth else glide_jacobian(params, glide, K, D, step)
     w, vecs = np.linalg.eig(jac)
     k = np.argmin(np.abs(w - mode))
     vec = vecs[:, k].real
@@ -437,7 +441,7 @@ def mode_start(params: VehicleParams, glide: SteadyGlide, mode: complex, amplitu
         y[coords] += scale * vec
         return case2_to_state(y, arrays)
 
-    if depth and k in {int(np.argmin(np.abs(w - z))) for z in glide_stability(params, glide, K, D, step).depth_mode}:
+    if depth and k in {int(np.argmin(np.abs(w - z))) for z in _depth_mode(glide, jac)}:   # glide_stability's depth_mode
         return start(-amplitude / vec[0])   # b_z is the first coordinate; the depth is -b_z
     dev = glide_deviation(glide, start(1e-6))   # the size per unit of vec, to first order
     size = max(np.abs(dev["gamma"]).max(), np.linalg.norm(start(1e-6).velocity - glide.velocity) / glide.speed)
