@@ -168,7 +168,8 @@ class WaypointPolicy:
         from movingmass.mujoco.model import reads_mechanism
         regulators = SawtoothPilot(task.params, task.dive, task.climb, task.depth_top, task.depth_bottom).regulators
         lookahead, servo, r_max = DEFAULT_LOOKAHEAD, None, None
-        if reads_mechanism(task.model_name):
+        mechanism = reads_mechanism(task.model_name)   # reads the model folder's MJCF: once
+        if mechanism:
             # an eccentric battery (models/seawing): its slide is the pitch servo, its rotation turns
             from movingmass.control.pitch import EccentricBatteryServo
             from movingmass.mujoco.battery import model_battery
@@ -209,7 +210,7 @@ class WaypointPolicy:
                                                        depth_bottom=task.depth_bottom, pitch_fraction=fraction),
                                    steer, lookahead=lookahead, correct_current=correct_current, turn_margin=margin,
                                    capture_radius=0.5 * task.arrival_radius, servo=servo,
-                                   ground_course=reads_mechanism(task.model_name))
+                                   ground_course=mechanism)
 
     def __call__(self, time_step) -> np.ndarray:
         o = time_step.observation
@@ -336,16 +337,23 @@ _BATTERY_GAINS: dict = {}
 _BATTERY_CURVES: dict = {}
 
 
+def _per_glide(cache: dict, task, battery, turn) -> dict:
+    """{phase: turn(slide [m], engine_volume [m^3])} for the task's dive and climb, the battery's
+    slide position of each glide's mass position (its centre of mass less its offset); cached in
+    ``cache`` per vehicle, battery and glides."""
+    key = (repr(task.params), repr(battery), repr(task.dive), repr(task.climb))
+    if key not in cache:
+        cache[key] = {p: turn(float(g.mass_position[0] - battery.offset[0]), g.engine_volume)
+                      for p, g in (("dive", task.dive), ("climb", task.climb))}
+    return cache[key]
+
+
 def battery_curves(task, battery) -> dict:
     """{phase: (SEAWING_TURN_ROLLS, omega3 (5,) [rad/s])}: the steady turn at each rotation of the
     task's dive and climb (:func:`movingmass.control.heading.battery_turn_curve`); cached."""
     from movingmass.control.heading import battery_turn_curve
-    key = (repr(task.params), repr(battery), repr(task.dive), repr(task.climb))
-    if key not in _BATTERY_CURVES:
-        _BATTERY_CURVES[key] = {p: (SEAWING_TURN_ROLLS, battery_turn_curve(
-            task.params, battery, float(g.mass_position[0] - battery.offset[0]), g.engine_volume, SEAWING_TURN_ROLLS))
-            for p, g in (("dive", task.dive), ("climb", task.climb))}
-    return _BATTERY_CURVES[key]
+    return _per_glide(_BATTERY_CURVES, task, battery, lambda slide, dv: (
+        SEAWING_TURN_ROLLS, battery_turn_curve(task.params, battery, slide, dv, SEAWING_TURN_ROLLS)))
 
 
 def battery_gains(task, battery) -> dict:
@@ -353,12 +361,7 @@ def battery_gains(task, battery) -> dict:
     eccentric ``battery`` (:func:`movingmass.control.heading.battery_turn_gain` at each glide's
     slide and engine volume: the Seawing's +0.0067 and +0.0030); cached per vehicle and glide."""
     from movingmass.control.heading import battery_turn_gain
-    key = (repr(task.params), repr(battery), repr(task.dive), repr(task.climb))
-    if key not in _BATTERY_GAINS:
-        _BATTERY_GAINS[key] = {p: battery_turn_gain(task.params, battery, float(g.mass_position[0] - battery.offset[0]),
-                                                    g.engine_volume)
-                               for p, g in (("dive", task.dive), ("climb", task.climb))}
-    return _BATTERY_GAINS[key]
+    return _per_glide(_BATTERY_GAINS, task, battery, lambda slide, dv: battery_turn_gain(task.params, battery, slide, dv))
 
 
 def battery_heading_change(turn: float, duration: float = 200.0, seed: int = 0, depth_bottom: float = 80.0):
