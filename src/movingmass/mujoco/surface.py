@@ -277,6 +277,15 @@ def _is_surface_instance(m: mujoco.MjModel, instance: int) -> bool:
     return int(m.plugin[instance]) == _surface_slot()
 
 
+def _deflection_quat(sf) -> np.ndarray:
+    """The body quaternion of surface ``sf``'s fixed deflection (identity without one)."""
+    quat = np.array([1.0, 0.0, 0.0, 0.0])
+    if sf.deflection is not None:
+        mujoco.mju_axisAngle2Quat(quat, np.asarray(sf.deflection["axis"], dtype=float),
+                                  float(sf.deflection["angle"]))
+    return quat
+
+
 def _description(sf) -> SurfaceDescription:
     return SurfaceDescription.from_coefficients(
         sf.coefficients, forward_axis=sf.forward_axis, down_axis=sf.down_axis,
@@ -303,16 +312,12 @@ def write_template_surfaces(spec: mujoco.MjSpec, hull, surfaces) -> tuple:
         if body is None or body.parent.name != hull.name or (instance is None and text is None):
             rest.append(sf)
             continue
-        quat = np.array([1.0, 0.0, 0.0, 0.0])
-        if sf.deflection is not None and sf.deflection["angle"] != 0.0:
-            if len(body.joints):
-                raise ValueError(f"vehicle.surfaces[{i}] ({sf.name!r}) turns on the model's hinge "
-                                 f"{body.joints[0].name!r}: its deflection is the hinge's (give "
-                                 f"deflection null or angle 0 here)")
-            mujoco.mju_axisAngle2Quat(quat, np.asarray(sf.deflection["axis"], dtype=float),
-                                      float(sf.deflection["angle"]))
+        if sf.deflection is not None and sf.deflection["angle"] != 0.0 and len(body.joints):
+            raise ValueError(f"vehicle.surfaces[{i}] ({sf.name!r}) turns on the model's hinge "
+                             f"{body.joints[0].name!r}: its deflection is the hinge's (give "
+                             f"deflection null or angle 0 here)")
         body.pos = np.asarray(sf.position, dtype=float)
-        body.quat = quat
+        body.quat = _deflection_quat(sf)
         desc = _description(sf)
         if instance is not None:
             instance.config = desc.config()
@@ -338,11 +343,7 @@ def add_surfaces(spec: mujoco.MjSpec, hull, surfaces, hydro: str) -> None:
         if spec.body(sf.name) is not None:
             raise ValueError(f"vehicle.surfaces[{i}].name {sf.name!r} is already a body of the "
                              f"model; give the surface another name")
-        quat = np.array([1.0, 0.0, 0.0, 0.0])
-        if sf.deflection is not None:
-            mujoco.mju_axisAngle2Quat(quat, np.asarray(sf.deflection["axis"], dtype=float),
-                                      float(sf.deflection["angle"]))
-        body = hull.add_body(name=sf.name, pos=np.asarray(sf.position, dtype=float), quat=quat)
+        body = hull.add_body(name=sf.name, pos=np.asarray(sf.position, dtype=float), quat=_deflection_quat(sf))
         desc = _description(sf)
         if hydro == "none":
             continue
