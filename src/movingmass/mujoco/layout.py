@@ -44,6 +44,15 @@ _BODY = mujoco.mjtObj.mjOBJ_BODY
 _END_STOP_TOLERANCE = 1e-3   # [m or rad]: at_end_stop_of's default, as leaving_hull_of uses it
 
 
+def _to_body(w: float, x: float, y: float, z: float, u0: float, u1: float, u2: float) -> list:
+    """v_body = R^T v_world [3 floats] for the unit quaternion (w, x, y, z) and v_world (u0, u1,
+    u2), R of quat_to_mat: column i of R dotted with v_world, on Python floats (the one-state
+    paths of get_state)."""
+    return [(1 - 2 * (y * y + z * z)) * u0 + 2 * (x * y + w * z) * u1 + 2 * (x * z - w * y) * u2,
+            2 * (x * y - w * z) * u0 + (1 - 2 * (x * x + z * z)) * u1 + 2 * (y * z + w * x) * u2,
+            2 * (x * z + w * y) * u0 + 2 * (y * z - w * x) * u1 + (1 - 2 * (x * x + y * y)) * u2]
+
+
 def _id(m: mujoco.MjModel, obj, name: str) -> int:
     return int(mujoco.mj_name2id(m, obj, name))
 
@@ -333,11 +342,7 @@ class VehicleLayout:
         w, x, y, z = w / n, x / n, y / n, z / n
         if self.mechanism is not None:
             return self._mechanism_state_one(d, (w, x, y, z))
-        u0, u1, u2 = qvel[v:v + 3].tolist()
-        # v_body = R^T v_world, R of quat_to_mat (column i of R dotted with v_world)
-        vb = [(1 - 2 * (y * y + z * z)) * u0 + 2 * (x * y + w * z) * u1 + 2 * (x * z - w * y) * u2,
-              2 * (x * y - w * z) * u0 + (1 - 2 * (x * x + z * z)) * u1 + 2 * (y * z + w * x) * u2,
-              2 * (x * z + w * y) * u0 + 2 * (y * z - w * x) * u1 + (1 - 2 * (x * x + y * y)) * u2]
+        vb = _to_body(w, x, y, z, *qvel[v:v + 3].tolist())
         dv = float(d.act[self.engine_act]) if self.engine_act >= 0 else 0.0
         return State(qpos[a:a + 3].copy(), np.array([w, x, y, z]), qvel[v + 3:v + 6].copy(), np.array(vb),
                      qpos[self._slide_q].copy(), qvel[self._slide_v].copy(), dv)
@@ -351,11 +356,7 @@ class VehicleLayout:
         a, v = self._qpos0, self._dof0
         w, x, y, z = q
         n = math.sqrt(w * w + x * x + y * y + z * z)
-        p, i, j, k = w / n, x / n, y / n, z / n
-        u0, u1, u2 = qvel[v:v + 3].tolist()
-        vb = [(1 - 2 * (j * j + k * k)) * u0 + 2 * (i * j + p * k) * u1 + 2 * (i * k - p * j) * u2,
-              2 * (i * j - p * k) * u0 + (1 - 2 * (i * i + k * k)) * u1 + 2 * (j * k + p * i) * u2,
-              2 * (i * k + p * j) * u0 + 2 * (j * k - p * i) * u1 + (1 - 2 * (i * i + j * j)) * u2]
+        vb = _to_body(w / n, x / n, y / n, z / n, *qvel[v:v + 3].tolist())
         dv = np.array(float(d.act[self.engine_act])) if self.engine_act >= 0 else 0.0
         if self._moving_weights:
             r, rd = self._moving_centre_one(qpos, qvel)
